@@ -180,8 +180,11 @@ def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Ge
 
 def weight(z: np.ndarray) -> np.ndarray:
     """psi(z), eq. (15): 1 for z <= 0, (1 + cos(pi z)) / 2 for 0 < z < 1, 0 for z >= 1."""
-    z = np.clip(z, 0.0, 1.0)
-    return 0.5 * (1.0 + np.cos(np.pi * z))
+    z = np.asarray(z, dtype=float)
+    out = (z <= 0.0).astype(float)
+    mid = (z > 0.0) & (z < 1.0)                                             # cos only where it is needed
+    out[mid] = 0.5 * (1.0 + np.cos(np.pi * z[mid]))
+    return out
 
 
 def influence(d: np.ndarray, sigma: float, r_s: float) -> np.ndarray:
@@ -196,19 +199,60 @@ def first_per_robot(robot: np.ndarray, *keys: np.ndarray) -> np.ndarray:
     return order[np.r_[True, robot[order][1:] != robot[order][:-1]]]
 
 
+def sorted_by_group(group: np.ndarray, dist: np.ndarray, r_s: float) -> np.ndarray:
+    """Order of entries sorted by (group, dist) for distances in [0, r_s]: one argsort of a combined key
+    (np.lexsort is ~6x slower). Distances closer than ~1e-12 m may come in either order (deterministically)."""
+    return np.argsort(group * (2.0 * r_s + 1.0) + dist)
+
+
+def run_starts(values: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """For a sorted array, the index of the first element equal to each element (`index`: arange(len))."""
+    change = np.empty(len(values), bool)
+    change[:1] = True
+    np.not_equal(values[1:], values[:-1], out=change[1:])
+    return np.maximum.accumulate(np.where(change, index, 0))
+
+
+def first_where(robot: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Index of each robot's first entry with `mask` set, for entries already sorted by robot (and,
+    within a robot, by preference: the robot-target table is sorted by distance, so this is the nearest)."""
+    idx = np.flatnonzero(mask)
+    g = robot[idx]
+    starts = np.empty(len(g), bool)
+    starts[:1] = True
+    np.not_equal(g[1:], g[:-1], out=starts[1:])
+    return idx[starts]
+
+
+def best_per_robot(robot: np.ndarray, n: int, *keys: np.ndarray) -> np.ndarray:
+    """Per robot, the index of the entry that is smallest in `keys` (most significant first; ties go to the
+    lowest entry index); -1 for a robot with no entry. Group minima instead of a sort."""
+    alive = np.ones(len(robot), bool)
+    for key in keys:
+        best = np.full(n, np.inf)
+        np.minimum.at(best, robot[alive], key[alive])
+        alive &= key == best[robot]
+    chosen = np.full(n, len(robot), dtype=np.int64)
+    np.minimum.at(chosen, robot[alive], np.flatnonzero(alive))
+    return np.where(chosen < len(robot), chosen, -1)
+
+
 def hop_gradient(P: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
-                 h_prev: np.ndarray, h_self: np.ndarray) -> np.ndarray:
+                 h_prev: np.ndarray, h_self: np.ndarray, h_min: np.ndarray | None = None) -> np.ndarray:
     """Eq. (8): (h_i - h_i^min) * sum over j in N_i^h of (p_i - p_j) / ||p_i - p_j||.
 
-    h_prev: the hop counts the neighbours broadcast last cycle; h_self: the h_i used in (8).
+    h_prev: the hop counts the neighbours broadcast last cycle; h_self: the h_i used in (8);
+    h_min: min over j in N_i of h_prev[j] (computed here when not given).
     Points away from the neighbours with the smallest hop count (i.e. away from blocked robots).
     """
     n = len(P)
-    h_min = group_min(h_prev[nj].astype(float), ni, n, empty=np.inf)
+    if h_min is None:
+        h_min = group_min(h_prev[nj].astype(float), ni, n, empty=np.inf)
     on_min = h_prev[nj] == h_min[ni]
-    unit = (P[ni] - P[nj]) / np.maximum(nd, 1e-12)[:, None]
-    total = np.stack([np.bincount(ni[on_min], weights=unit[on_min, 0], minlength=n),
-                      np.bincount(ni[on_min], weights=unit[on_min, 1], minlength=n)], axis=1)
+    i, j, inv = ni[on_min], nj[on_min], 1.0 / np.maximum(nd[on_min], 1e-12)
+    x, y = P[:, 0], P[:, 1]
+    total = np.stack([np.bincount(i, weights=(x[i] - x[j]) * inv, minlength=n),
+                      np.bincount(i, weights=(y[i] - y[j]) * inv, minlength=n)], axis=1)
     factor = np.where(np.isfinite(h_min), h_self - h_min, 0.0)
     return factor[:, None] * total
 
@@ -227,7 +271,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     ni, nj, nd = neighbour_pairs(P, p.r_s, robot_tree)
     # --- targets Q_i within r_s of robot i, and every robot-target distance within r_s ---
     rt = robot_tree.sparse_distance_matrix(state.target_tree, p.r_s, output_type="ndarray")
-    ri, tk, td = rt["i"].astype(np.int64), rt["j"].astype(np.int64), rt["v"]
+    by_robot = sorted_by_group(rt["i"], rt["v"], p.r_s)                    # sorted by (robot, distance)
+    ri, tk, td = rt["i"][by_robot], rt["j"][by_robot], rt["v"][by_robot]
 
     # --- local density (4)-(5) and the occupancy test of (6), from (i, j, k) triples ---
     density, occupied = _density(P, ri, tk, td, n, p)
@@ -250,34 +295,39 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     else:
         blocked = None                                                      # decided after the weights
 
-    offset = Q[tk] - P[ri]                                                  # q_k - p_i over the pairs of Q_i
+    ox, oy = Q[tk, 0] - P[ri, 0], Q[tk, 1] - P[ri, 1]                      # q_k - p_i over the pairs of Q_i
+    w_local = weight(p.omega_1 * density / p.rho_0)                         # psi of the plain density
 
-    def improved_density(grad: np.ndarray, is_blocked: np.ndarray) -> np.ndarray:
-        """Eqs. (9)-(10): rho* = omega_1 rho + omega_2 phi, phi from the angle to grad h_i."""
-        dist = td
-        gnorm = np.linalg.norm(grad, axis=1)[ri]
-        cos = np.einsum("ij,ij->i", grad[ri], offset) / np.maximum(gnorm * dist, 1e-12)
-        phi = np.arccos(np.clip(cos, -1.0, 1.0)) / np.pi
-        phi = np.where(dist == 0, 0.5, phi)
-        phi = np.where((gnorm == 0) | is_blocked[ri], 0.0, phi)             # phi = 0 when grad h_i = 0
-        return p.omega_1 * density + p.omega_2 * phi
+    def improved_density(grad: np.ndarray, is_blocked: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eqs. (9)-(10): rho* = omega_1 rho + omega_2 phi, phi from the angle to grad h_i.
+        Also returns |grad h_i| and cos(angle) per pair (the shift below reuses them)."""
+        gx, gy = grad[:, 0], grad[:, 1]
+        gnorm = np.hypot(gx, gy)
+        gnorm_pair = gnorm[ri]
+        # cos of the angle between grad h_i and q_k - p_i; a robot exactly on q_k gets cos = 0, phi = 1/2
+        cos = (gx[ri] * ox + gy[ri] * oy) / np.maximum(gnorm_pair * td, 1e-12)
+        phi = np.arccos(np.minimum(np.maximum(cos, -1.0), 1.0)) / np.pi
+        no_phi = gnorm_pair == 0                                            # phi = 0 when grad h_i = 0
+        if is_blocked is not None:
+            no_phi |= is_blocked[ri]
+        phi[no_phi] = 0.0
+        return p.omega_1 * density + p.omega_2 * phi, gnorm, cos
 
     # h_i of this cycle for common robots, eq. (7), capped at n
     h_common = np.minimum(h_min_eq7 + 1, n)
     if p.blocked_rule == "occupied":
         h_new = np.where(blocked, 0, h_common)
         h_self = h_new if p.gradient_hop == "updated" else h_prev
-        grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float))
-        rho_star = improved_density(grad, blocked)
+        grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min)
+        rho_star, gnorm, cos = improved_density(grad, blocked)
         w = weight(rho_star / p.rho_0)
     else:
         # "no-weight": blocked iff every psi(rho*/rho_0) is zero. The gradient needs h_i first, so the
         # robot evaluates its weights with last cycle's role, then settles its role for this cycle.
         h_self = h_prev if p.gradient_hop == "broadcast" else h_common
-        grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float))
-        rho_star = improved_density(grad, np.zeros(n, bool))
+        grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min)
+        rho_star, gnorm, cos = improved_density(grad, None)
         w = weight(rho_star / p.rho_0)
-        w_local = weight(p.omega_1 * density / p.rho_0)
         blocked = has_targets & (np.bincount(ri, weights=w_local, minlength=n) == 0)
         w = np.where(blocked[ri], w_local, w)
         h_new = np.where(blocked, 0, h_common)
@@ -287,8 +337,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     if p.distance_bandwidth > 0:
         w = w * np.exp(-(td * td) / (2.0 * p.distance_bandwidth ** 2))
     wsum = np.bincount(ri, weights=w, minlength=n)
-    num = np.stack([np.bincount(ri, weights=w * offset[:, 0], minlength=n),
-                    np.bincount(ri, weights=w * offset[:, 1], minlength=n)], axis=1)
+    num = np.stack([np.bincount(ri, weights=w * ox, minlength=n),
+                    np.bincount(ri, weights=w * oy, minlength=n)], axis=1)
     positive = wsum > 0
     mean_shift = np.zeros((n, 2))
     mean_shift[positive] = p.kappa_rho * num[positive] / wsum[positive, None]   # 0 when every weight is 0
@@ -299,23 +349,18 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     capturing = np.zeros(n, bool)
     if p.capture:
         radius = p.capture_fraction * state.spacing if p.capture_fraction > 0 else p.delta_1
-        own = (td <= radius) & (weight(p.omega_1 * density / p.rho_0) > 0)
+        own = (td <= radius) & (w_local > 0)
         if own.any():
-            ci, ck, cd = ri[own], tk[own], td[own]
-            first = first_per_robot(ci, cd)
-            mean_shift[ci[first]] = p.kappa_rho * (Q[ck[first]] - P[ci[first]])
-            capturing[ci[first]] = True
+            first = first_where(ri, own)                                    # the nearest such target
+            mean_shift[ri[first]] = p.kappa_rho * np.stack([ox[first], oy[first]], axis=1)
+            capturing[ri[first]] = True
         if p.shift_angle > 0 and p.variant == "improved":
-            offset_k = offset
-            gnorm = np.linalg.norm(grad, axis=1)
-            cos = np.einsum("ij,ij->i", grad[ri], offset_k) / np.maximum(gnorm[ri] * td, 1e-12)
             cand = ((w > 0) & (td > p.delta_1) & capturing[ri] & (h_prev[ri] < n) & (gnorm[ri] > 0)
                     & (cos >= np.cos(np.radians(p.shift_angle))))
             if cand.any():
-                si, sk, sd = ri[cand], tk[cand], td[cand]
-                first = first_per_robot(si, sd)
-                mean_shift[si[first]] = p.kappa_rho * (Q[sk[first]] - P[si[first]])
-                capturing[si[first]] = False
+                first = first_where(ri, cand)
+                mean_shift[ri[first]] = p.kappa_rho * np.stack([ox[first], oy[first]], axis=1)
+                capturing[ri[first]] = False
 
     # --- guidance velocity (12)-(13): robots that see no target head for the nearest one ---
     guidance = np.zeros((n, 2))
@@ -323,7 +368,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     if outside.any():
         _, nearest = state.target_tree.query(P[outside])
         to_target = Q[nearest] - P[outside]
-        guidance[outside] = p.kappa_a * to_target / np.maximum(np.linalg.norm(to_target, axis=1), 1e-12)[:, None]
+        guidance[outside] = p.kappa_a * to_target / np.maximum(np.hypot(to_target[:, 0], to_target[:, 1]), 1e-12)[:, None]
 
     # --- vacancy hop count (improved): robots with no positive weight head for a free target that a
     # chain of neighbours reported (distance-vector style: each robot relays the hop count and the
@@ -336,24 +381,19 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         sees_vacancy = np.bincount(ri, weights=free, minlength=n) > 0
         own_vacancy = np.full((n, 2), np.nan)
         if free.any():
-            fi, fk, fd = ri[free], tk[free], td[free]
-            first = first_per_robot(fi, fd)                                  # nearest free target first
-            own_vacancy[fi[first]] = Q[fk[first]]
+            first = first_where(ri, free)                                   # nearest free target first
+            own_vacancy[ri[first]] = Q[tk[first]]
         hop_prev, at_prev, stamp_prev = state.vacancy_hop, state.vacancy_at, state.vacancy_stamp
         t_now = float(sensed.t)
         ci_, cj_ = ni, nj                                                   # relay candidates (i, j)
         if p.vacancy_memory:
-            ci_, cj_ = np.r_[ni, np.arange(n)], np.r_[nj, np.arange(n)]
-        if p.vacancy_relay == "hop":
-            # the candidate with the smallest broadcast vacancy hop count (ties: the lowest index)
-            key = (cj_, hop_prev[cj_])
-        else:
-            # the candidate with the freshest report (ties: fewest hops, then the lowest index)
-            key = (cj_, hop_prev[cj_], -stamp_prev[cj_])
-        relay = np.full(n, -1)
-        if len(ci_):
-            first = first_per_robot(ci_, *key)
-            relay[ci_[first]] = cj_[first]
+            ci_, cj_ = np.concatenate((ni, np.arange(n))), np.concatenate((nj, np.arange(n)))
+        # the candidate with the smallest broadcast vacancy hop count, ties to the lowest index ("hop"),
+        # after the freshest report first ("stamped"); hop * (n + 1) + j orders by (hop, j) exactly
+        hop_then_index = (hop_prev[cj_] * (n + 1) + cj_).astype(float)
+        keys = (hop_then_index,) if p.vacancy_relay == "hop" else (-stamp_prev[cj_], hop_then_index)
+        relay = best_per_robot(ci_, n, *keys)
+        relay = np.where(relay >= 0, cj_[np.maximum(relay, 0)], -1)
         has_relay = relay >= 0
         r = np.maximum(relay, 0)
         relay_hop = np.where(has_relay, hop_prev[r], n)
@@ -361,7 +401,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         if p.vacancy_relay == "stamped":
             valid &= stamp_prev[r] >= t_now - p.vacancy_ttl - 1e-9
             # a robot that sees no free target discards a report of a vacancy within its own range Q_i
-            seen = np.linalg.norm(np.nan_to_num(at_prev[r]) - P, axis=1) <= p.r_s - p.target_margin
+            seen = np.hypot(at_prev[r, 0] - P[:, 0], at_prev[r, 1] - P[:, 1]) <= p.r_s - p.target_margin  # nan: False
             valid &= ~seen
         vacancy_hop = np.where(sees_vacancy, 0, np.where(valid, np.minimum(relay_hop + 1, n), n)).astype(np.int64)
         vacancy_at = np.where(sees_vacancy[:, None], own_vacancy, np.where(valid[:, None], at_prev[r], np.nan))
@@ -375,9 +415,9 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
             waiting = np.bincount(ni, weights=ahead, minlength=n) > 0
             stuck &= ~waiting
         to_vacancy = vacancy_at[stuck] - P[stuck]
-        escape[stuck] = p.vacancy_speed * to_vacancy / np.maximum(np.linalg.norm(to_vacancy, axis=1), 1e-12)[:, None]
+        escape[stuck] = p.vacancy_speed * to_vacancy / np.maximum(np.hypot(to_vacancy[:, 0], to_vacancy[:, 1]), 1e-12)[:, None]
 
-    escaping = np.any(escape != 0, axis=1)
+    escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
     if p.escape_yields and escaping.any():
         press = escaping[ni] & state.capturing[nj] & (nd < p.r_avoid)
         if press.any():
@@ -386,9 +426,9 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
             into = np.maximum(np.einsum("ij,ij->i", escape[pi], u), 0.0)
             removed = np.stack([np.bincount(pi, weights=into * u[:, 0], minlength=n),
                                 np.bincount(pi, weights=into * u[:, 1], minlength=n)], axis=1)
-            speed = np.linalg.norm(escape, axis=1)
+            speed = np.hypot(escape[:, 0], escape[:, 1])
             escape = escape - removed
-            new_speed = np.linalg.norm(escape, axis=1)
+            new_speed = np.hypot(escape[:, 0], escape[:, 1])
             escape *= np.where(new_speed > speed, speed / np.maximum(new_speed, 1e-12), 1.0)[:, None]
     guidance[escaping] = 0.0                                                # the report replaces (13)
 
@@ -415,30 +455,33 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
     free target otherwise each count the other and both see it as occupied, a silent deadlock we
     measured); "all" keeps every j. With self_in_neighbourhood, i's own term is added (literal reading).
     """
-    order = np.argsort(tk, kind="stable")
-    tk_s = tk[order]
     e_count = len(tk)
     if e_count == 0:
         return np.zeros(0), np.zeros(0, bool)
-    # group boundaries of entries sharing a target
-    change = np.r_[True, tk_s[1:] != tk_s[:-1]]
-    group_start = np.flatnonzero(change)
-    group_size = np.diff(np.r_[group_start, e_count])
-    size_of = np.repeat(group_size, group_size)                             # per sorted entry
-    start_of = np.repeat(group_start, group_size)
-    a = np.repeat(np.arange(e_count), size_of)                              # sorted index of (i, k)
-    b = start_of[a] + (np.arange(len(a)) - np.repeat(np.cumsum(size_of) - size_of, size_of))
-    keep = a != b
-    a, b = order[a[keep]], order[b[keep]]                                   # back to entry indices
-    i, j = ri[a], ri[b]
-    dij = P[i] - P[j]
-    keep = np.einsum("ij,ij->i", dij, dij) <= p.r_s * p.r_s                 # j in N_i
+    # work on the entries sorted by (target, distance): within a target's group, the entries before
+    # entry a are the robots at most as far from q_k as robot a
+    key = tk * (2.0 * p.r_s + 1.0) + td
+    order = np.argsort(key)
+    key_s, ri_s, td_s, tk_s = key[order], ri[order], td[order], tk[order]
+    index = np.arange(e_count)
+    group_start = run_starts(tk_s, index)                                   # first entry of each one's group
     if p.density_rule == "closer":
-        keep &= td[b] < td[a]
+        # strictly nearer robots only: those before the first entry at the same distance (a tie: neither counts)
+        count = run_starts(key_s, index) - group_start
+    else:
+        count = np.arange(e_count) - group_start                            # every earlier entry; mirrored below
+    a = np.repeat(index, count)                                             # entry a, once per candidate j ...
+    b = np.arange(len(a)) + np.repeat(group_start - (np.cumsum(count) - count), count)   # ... and that j's entry
+    if p.density_rule == "all":
+        a, b = np.concatenate((a, b)), np.concatenate((b, a))
+    ex, ey = P[ri_s, 0], P[ri_s, 1]
+    dx, dy = ex[a] - ex[b], ey[a] - ey[b]
+    keep = dx * dx + dy * dy <= p.r_s * p.r_s                               # j in N_i
     a, b = a[keep], b[keep]
-    d_jk = td[b]
-    density = np.bincount(a, weights=p.kappa_1 * influence(d_jk, p.sigma, p.r_s), minlength=e_count)
-    occupied = np.bincount(a, weights=(d_jk <= p.delta_1), minlength=e_count) > 0
+    g = p.kappa_1 * influence(td_s, p.sigma, p.r_s)                         # kappa_1 g(||p_j - q_k||) per entry
+    density, occupied = np.empty(e_count), np.zeros(e_count, bool)
+    density[order] = np.bincount(a, weights=g[b], minlength=e_count)
+    occupied[order[a[td_s[b] <= p.delta_1]]] = True                         # some j within delta_1 of q_k
     if p.self_in_neighbourhood:
         density = density + p.kappa_1 * influence(td, p.sigma, p.r_s)
         occupied = occupied | (td <= p.delta_1)

@@ -18,8 +18,8 @@ def neighbour_pairs(positions: np.ndarray, r_s: float, tree: cKDTree | None = No
     pairs = (cKDTree(positions) if tree is None else tree).query_pairs(r_s, output_type="ndarray")
     i = np.concatenate([pairs[:, 0], pairs[:, 1]])
     j = np.concatenate([pairs[:, 1], pairs[:, 0]])
-    d = np.linalg.norm(positions[i] - positions[j], axis=1)
-    return i, j, d
+    x, y = positions[:, 0], positions[:, 1]
+    return i, j, np.hypot(x[i] - x[j], y[i] - y[j])
 
 
 def group_min(values: np.ndarray, groups: np.ndarray, n: int, empty: float) -> np.ndarray:
@@ -38,11 +38,12 @@ def avoidance_velocity(positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd
     close = nd <= r_avoid
     if include is not None:
         close &= include
-    gain = kappa_c * (r_avoid - nd[close]) / np.maximum(nd[close], 1e-12)
-    push = gain[:, None] * (positions[ni[close]] - positions[nj[close]])
+    i, j, d = ni[close], nj[close], nd[close]
+    gain = kappa_c * (r_avoid - d) / np.maximum(d, 1e-12)
+    x, y = positions[:, 0], positions[:, 1]
     n = len(positions)
-    return np.stack([np.bincount(ni[close], weights=push[:, 0], minlength=n),
-                     np.bincount(ni[close], weights=push[:, 1], minlength=n)], axis=1)
+    return np.stack([np.bincount(i, weights=gain * (x[i] - x[j]), minlength=n),
+                     np.bincount(i, weights=gain * (y[i] - y[j]), minlength=n)], axis=1)
 
 
 def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
@@ -62,13 +63,14 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         v_col = group_min(gap / dt, ni, n, empty=np.inf)                       # (17)
         v_in = np.minimum(v_max, np.maximum(v_col, 0.0))
     else:
-        unit = (positions[nj] - positions[ni]) / np.maximum(nd, 1e-12)[:, None]
-        closing = np.einsum("ij,ij->i", v[ni], unit)
+        x, y = positions[:, 0], positions[:, 1]
+        inv = 1.0 / np.maximum(nd, 1e-12)
+        closing = (v[ni, 0] * (x[nj] - x[ni]) + v[ni, 1] * (y[nj] - y[ni])) * inv   # v_i . (p_j - p_i) / d_ij
         allowed = margin * np.maximum(gap - clearance, 0.0) / (2.0 * dt)
         ratio = np.where(closing > allowed, allowed / np.maximum(closing, 1e-12), 1.0)
         scale = group_min(ratio, ni, n, empty=1.0)
         v = v * np.minimum(scale, 1.0)[:, None]
         v_in = np.full(n, v_max)
-    speed = np.linalg.norm(v, axis=1)
+    speed = np.hypot(v[:, 0], v[:, 1])
     factor = np.where(speed > v_in, v_in / np.maximum(speed, 1e-12), 1.0)       # (18)
     return v * factor[:, None]
