@@ -170,27 +170,42 @@ def limit_closing(
     v: np.ndarray, omega: np.ndarray, positions: np.ndarray, headings: np.ndarray, *,
     r_body: float, v_max: float, dt: float, margin: float = 0.95, clearance: float = 0.01,
     braking: np.ndarray | None = None, turn_floor: float = 0.25,
+    deceleration: float | None = None, yaw_rate: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(U5) the paper's collision bound (17), applied to the motion a unicycle really makes.
 
     The controller bounds the planar command f, but a wheeled robot moves along its heading,
-    v h, not along f: its displacement toward a neighbour, v (h . u_ij) dt, can exceed f . u_ij dt.
-    So, per neighbour j, robot i closes at most `margin` x half the gap (d_ij - 2 (r_body +
-    clearance)) per control period (j does the same, so the pair keeps apart). v is scaled by the
-    limit, omega by no less than `turn_floor` of it: a robot that may not drive toward a neighbour
-    must still be able to turn away (scaling omega with v froze pairs face to face), but a real
-    robot's footprint wobbles when it spins fast, so the turn is slowed too. `clearance` absorbs the wheels' lag;
-    `braking` (n, 2) m, if given, is each robot's current stopping displacement (where it would
-    coast to if told to stop now); the part of it toward the other robot is taken off the gap too:
-    a robot with mass cannot stop at once.
+    v h, not along f: its displacement toward a neighbour can exceed f . u_ij dt. So, per
+    neighbour j, robot i keeps its worst-case travel toward j within its share of the gap,
+
+        c dt + max(k_i, c^2 / (2 a))  <=  B_i = margin (d_ij - 2 (r_body + clearance)) / 2
+                                              - max(0, k_j - margin (d_ij - 2 (r_body + clearance)) / 2)
+
+    (j does the same, so the pair keeps apart). Here c is i's largest closing speed v h(theta) . u_ij
+    while its heading sweeps from theta to theta + omega dt (and theta + yaw_rate dt: the wheels lag,
+    so the turn it is making now carries on): a robot that turns while it drives can swing its
+    velocity toward a neighbour within the period. k_i is the part toward j of i's current stopping
+    displacement `braking` (n, 2) m, if given (a robot with mass cannot stop at once: it travels
+    about max(k_i, c dt + ...) before it could stop), and c^2 / (2 a), with `deceleration` a, is the
+    distance it needs to stop from the new command once the period is over; with
+    ``deceleration=None`` that term is left out. The B_i correction gives way to a neighbour whose
+    own stopping distance already exceeds its share.
+
+    v is scaled by the limit, omega by no less than `turn_floor` of it: a robot that may not drive
+    toward a neighbour must still be able to turn away (scaling omega with v froze pairs face to
+    face), but a real robot's footprint wobbles when it spins fast, so the turn is slowed too.
+    `clearance` absorbs the wheels' lag.
     """
     v = np.asarray(v, dtype=float)
     omega = np.asarray(omega, dtype=float)
     positions = np.asarray(positions, dtype=float)
-    if len(v) < 2:
+    n = len(v)
+    if n < 2:
         return v, omega
-    coast = np.zeros((len(v), 2)) if braking is None else np.asarray(braking, dtype=float)
-    reach = 2.0 * (r_body + clearance) + 2.0 * v_max * dt + 2.0 * float(np.linalg.norm(coast, axis=1).max(initial=0.0))
+    coast = np.zeros((n, 2)) if braking is None else np.asarray(braking, dtype=float)
+    max_coast = float(np.linalg.norm(coast, axis=1).max(initial=0.0))
+    stop_max = 0.0 if deceleration is None else v_max * v_max / (2.0 * deceleration)
+    reach = 2.0 * (r_body + clearance) + 2.0 * (v_max * dt + max(max_coast, stop_max)) + 2.0 * max_coast
     pairs = cKDTree(positions).query_pairs(reach, output_type="ndarray")
     if len(pairs) == 0:
         return v, omega
@@ -199,12 +214,32 @@ def limit_closing(
     offset = positions[j] - positions[i]
     d = np.linalg.norm(offset, axis=1)
     u = offset / np.maximum(d, 1e-12)[:, None]
-    h, _ = heading_vectors(np.asarray(headings, dtype=float)[i])
-    closing = v[i] * np.einsum("ij,ij->i", h, u)                    # m/s toward j
-    coast_toward = np.maximum(np.einsum("ij,ij->i", coast[i], u), 0.0) + np.maximum(-np.einsum("ij,ij->i", coast[j], u), 0.0)
-    gap = d - 2.0 * (r_body + clearance) - coast_toward
-    allowed = margin * np.maximum(gap, 0.0) / (2.0 * dt)
+    # heading sweep over the period: [lo, lo + width]; direction of travel is theta (+ pi reversing)
+    theta = np.asarray(headings, dtype=float)
+    turn_lo = np.minimum(omega, 0.0)
+    turn_hi = np.maximum(omega, 0.0)
+    if yaw_rate is not None:
+        yaw_rate = np.asarray(yaw_rate, dtype=float)
+        turn_lo = np.minimum(turn_lo, yaw_rate)
+        turn_hi = np.maximum(turn_hi, yaw_rate)
+    lo = theta + turn_lo * dt + np.where(v < 0.0, np.pi, 0.0)
+    width = (turn_hi - turn_lo) * dt
+    alpha = lo[i] - np.arctan2(u[:, 1], u[:, 0])       # angle of travel relative to u_ij, at lo
+    wi = width[i]
+    holds_u = np.mod(-alpha, 2.0 * np.pi) <= wi          # the sweep passes through u_ij itself
+    best_cos = np.where(holds_u, 1.0, np.maximum(np.cos(alpha), np.cos(alpha + wi)))
+    closing = np.abs(v[i]) * best_cos                    # m/s toward j, worst case over the sweep
+    k_i = np.maximum(np.einsum("ij,ij->i", coast[i], u), 0.0)
+    k_j = np.maximum(-np.einsum("ij,ij->i", coast[j], u), 0.0)
+    share = 0.5 * margin * np.maximum(d - 2.0 * (r_body + clearance), 0.0)
+    budget = share - np.maximum(k_j - share, 0.0)
+    allowed = (budget - k_i) / dt                         # while c^2 / (2 a) <= k_i
+    if deceleration is not None:
+        a = float(deceleration)
+        quad = a * (np.sqrt(dt * dt + 2.0 * np.maximum(budget, 0.0) / a) - dt)
+        allowed = np.where(allowed > np.sqrt(2.0 * a * k_i), quad, allowed)
+    allowed = np.maximum(allowed, 0.0)
     ratio = np.where(closing > allowed + 1e-9, allowed / np.maximum(closing, 1e-12), 1.0)
-    scale = np.ones(len(v))
+    scale = np.ones(n)
     np.minimum.at(scale, i, ratio)
     return v * scale, omega * np.maximum(scale, turn_floor)

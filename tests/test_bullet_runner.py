@@ -75,3 +75,17 @@ def test_faults_in_the_bullet_world(tmp_path):
     drift = np.linalg.norm(frames - frames[0], axis=2).max(axis=0)
     assert (drift < 0.01).sum() >= 1            # the failed robot does not move (a body held still)
     assert (drift > 0.05).sum() >= 1            # the others still drive
+
+
+@pytest.mark.slow
+def test_fast_robots_that_turn_while_driving_do_not_touch():
+    """dna, n = 50, paper-sim robots at 2 m/s, seed 4: two robots that turned toward each other
+    within a control period, too fast to stop, touched 3 times at t = 2.6 s until U5 counted the
+    heading sweep of the period and the distance to stop from the new command (about 3 s wall)."""
+    sc = load_scenario("fig5_dna", seed=4)
+    sc = replace(sc, n=50, world="bullet", record_every=1e9)
+    summary, rec = run_scenario(sc, progress=False)
+    stage = summary["stages"][0]
+    assert stage["converged"], stage
+    assert stage["robot_contacts"] == 0 and rec.contacts == []
+    assert stage["min_pair_distance_m"] > 2 * 0.15

@@ -126,17 +126,46 @@ def test_limit_closing_caps_approach_not_retreat():
 
     r, dt = 0.1, 0.1
     pos = np.array([[0.0, 0.0], [0.3, 0.0]])              # gap 0.3 - 2 (0.1 + 0.01) = 0.08 m
+    share = 0.95 * 0.08 / 2                                 # each robot's half, 0.038 m
     v, w = limit_closing(np.array([1.0, 0.0]), np.array([2.0, 0.0]), pos, np.array([0.0, 0.0]),
                          r_body=r, v_max=1.0, dt=dt, margin=0.95, clearance=0.01)
-    assert v[0] == pytest.approx(0.95 * 0.08 / (2 * dt))
+    assert v[0] == pytest.approx(share / dt)
     assert w[0] == pytest.approx(2.0 * max(v[0], 0.25))    # turning slowed, never stopped
     v, _ = limit_closing(np.array([-1.0, 0.0]), np.zeros(2), pos, np.array([0.0, 0.0]),
                          r_body=r, v_max=1.0, dt=dt)
     assert v[0] == -1.0                                    # reversing away is not limited
+    v, _ = limit_closing(np.array([-1.0, 0.0]), np.zeros(2), pos, np.array([np.pi, 0.0]),
+                         r_body=r, v_max=1.0, dt=dt)
+    assert v[0] == pytest.approx(-share / dt)              # reversing toward it is
     v, _ = limit_closing(np.array([1.0, 0.0]), np.zeros(2), pos, np.array([np.pi / 2, 0.0]),
                          r_body=r, v_max=1.0, dt=dt)
     assert v[0] == 1.0                                     # driving past sideways is not limited
-    coast = np.array([[0.05, 0.0], [0.0, 0.0]])            # robot 0 would coast 5 cm toward robot 1
-    v, _ = limit_closing(np.array([1.0, 0.0]), np.zeros(2), pos, np.array([0.0, 0.0]),
-                         r_body=r, v_max=1.0, dt=dt, margin=0.95, clearance=0.01, braking=coast)
-    assert v[0] == pytest.approx(0.95 * 0.03 / (2 * dt))
+    # ... unless it turns toward the neighbour within the period (commanded or still turning)
+    for omega, yaw_rate in ((-10.0, 0.0), (0.0, -10.0)):
+        v, _ = limit_closing(np.array([1.0, 0.0]), np.array([omega, 0.0]), pos,
+                             np.array([np.pi / 2, 0.0]), r_body=r, v_max=1.0, dt=dt,
+                             yaw_rate=np.array([yaw_rate, 0.0]))
+        assert v[0] == pytest.approx(share / dt / np.cos(np.pi / 2 - 1.0))
+
+
+def test_limit_closing_counts_stopping_distances():
+    """(U5): the robot's own stopping distance (now, and after the new command) uses its share."""
+    from swarm_bullet.unicycle import limit_closing
+
+    r, dt = 0.1, 0.1
+    pos = np.array([[0.0, 0.0], [0.3, 0.0]])
+    share = 0.95 * 0.08 / 2
+    kw = dict(r_body=r, v_max=1.0, dt=dt, margin=0.95, clearance=0.01)
+    cmd, heads = np.array([1.0, 0.0]), np.array([0.0, 0.0])
+    coast = np.array([[0.02, 0.0], [0.0, 0.0]])            # robot 0 would coast 2 cm toward robot 1
+    v, _ = limit_closing(cmd, np.zeros(2), pos, heads, braking=coast, **kw)
+    assert v[0] == pytest.approx((share - 0.02) / dt)
+    coast = np.array([[0.05, 0.0], [0.0, 0.0]])            # more than its share: it must not close
+    v, _ = limit_closing(cmd, np.zeros(2), pos, heads, braking=coast, **kw)
+    assert v[0] == 0.0
+    coast = np.array([[0.0, 0.0], [-0.05, 0.0]])           # the neighbour overshoots its share by
+    v, _ = limit_closing(cmd, np.zeros(2), pos, heads, braking=coast, **kw)   # 1.2 cm: give way
+    assert v[0] == pytest.approx((share - 0.012) / dt)
+    a = 5.0                                                # and it must stop after the period
+    v, _ = limit_closing(cmd, np.zeros(2), pos, heads, deceleration=a, **kw)
+    assert v[0] * dt + v[0] ** 2 / (2 * a) == pytest.approx(share)

@@ -109,9 +109,13 @@ class BulletSettings:
     # "control": one global query at the end of each control period (misses short touches).
     contact_polling: str = "physics"
     # Apply the collision bound to the motion the unicycle really makes (unicycle.limit_closing, U5):
-    # the controller bounds the planar command, not the displacement along the heading.
+    # the controller bounds the planar command, not the displacement along the heading. U5 gets
+    # each robot's real planar velocity (stopping distance now) and yaw rate (the turn carries on),
+    # and counts the distance to stop from the new command after the period.
     safety_limit: bool = True
-    braking_deceleration: float = 4.9  # m/s^2 assumed by U5 for stopping distances (half of g: wheel grip)
+    # m/s^2 assumed by U5 for stopping distances. Measured (paper-sim, wheels set to 0 from a
+    # steady state): 7.4-7.5 straight from 1-2 m/s, 9 from an arc, 4.8 from a fast spin.
+    braking_deceleration: float = 4.9
     contact_tolerance: float = 1e-4    # m; a pair touches when its distance is <= this
     # Contact processing threshold of the robot bodies (m): body-body contact points closer than
     # this enter the solver before they touch (speculative contacts). None: 1.5 v_max /
@@ -388,11 +392,14 @@ class BulletWorld:
         if self.settings.safety_limit:
             # where each robot would coast to if stopped now: its real planar velocity (a fast robot
             # that turns also skids sideways), over the braking deceleration
-            planar = self._foot_velocities()[0][:, :2]
+            foot, ang = self._foot_velocities()
+            planar = foot[:, :2]
             speed = np.linalg.norm(planar, axis=1)
-            braking = planar * (speed / (2.0 * self.settings.braking_deceleration))[:, None]
+            a = self.settings.braking_deceleration
+            braking = planar * (speed / (2.0 * a))[:, None]
             v, omega = limit_closing(v, omega, self._pos, self._head, r_body=self.profile.r_body,
-                                     v_max=self.profile.v_max, dt=self.dt, braking=braking)
+                                     v_max=self.profile.v_max, dt=self.dt, braking=braking,
+                                     deceleration=a, yaw_rate=ang[:, 2])
             wl, wr = wheel_speeds(v, omega, self.params.wheel_radius, self.params.wheel_separation)
         if self.actuator_noise > 0:
             wl = wl * (1.0 + self._noise_rng.normal(0.0, self.actuator_noise, wl.shape))
