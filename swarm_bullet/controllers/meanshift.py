@@ -227,11 +227,17 @@ def first_where(robot: np.ndarray, mask: np.ndarray) -> np.ndarray:
 def best_per_robot(robot: np.ndarray, n: int, *keys: np.ndarray) -> np.ndarray:
     """Per robot, the index of the entry that is smallest in `keys` (most significant first; ties go to the
     lowest entry index); -1 for a robot with no entry. Group minima instead of a sort."""
-    alive = np.ones(len(robot), bool)
+    alive = None                                                            # every entry, before the first key
     for key in keys:
         best = np.full(n, np.inf)
-        np.minimum.at(best, robot[alive], key[alive])
-        alive &= key == best[robot]
+        if alive is None:
+            np.minimum.at(best, robot, key)
+            alive = key == best[robot]
+        else:
+            np.minimum.at(best, robot[alive], key[alive])
+            alive &= key == best[robot]
+    if alive is None:
+        alive = np.ones(len(robot), bool)
     chosen = np.full(n, len(robot), dtype=np.int64)
     np.minimum.at(chosen, robot[alive], np.flatnonzero(alive))
     return np.where(chosen < len(robot), chosen, -1)
@@ -275,10 +281,11 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     ri, tk, td = rt["i"][by_robot], rt["j"][by_robot], rt["v"][by_robot]
 
     # --- local density (4)-(5) and the occupancy test of (6), from (i, j, k) triples ---
-    density, occupied = _density(P, ri, tk, td, n, p)
+    density, occupied = _density(P, ri, tk, td, n, p, with_occupancy=p.blocked_rule == "occupied")
     if p.target_margin > 0:                                                 # Q_i: targets within r_s - margin
         in_q = td <= p.r_s - p.target_margin
-        ri, tk, td, density, occupied = ri[in_q], tk[in_q], td[in_q], density[in_q], occupied[in_q]
+        ri, tk, td, density = ri[in_q], tk[in_q], td[in_q], density[in_q]
+        occupied = None if occupied is None else occupied[in_q]
     has_targets = np.bincount(ri, minlength=n) > 0                          # |Q_i| != 0
     # --- hop counts (7): from the neighbours' broadcasts of the previous cycle ---
     h_prev = state.hop_count
@@ -295,7 +302,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     else:
         blocked = None                                                      # decided after the weights
 
-    ox, oy = Q[tk, 0] - P[ri, 0], Q[tk, 1] - P[ri, 1]                      # q_k - p_i over the pairs of Q_i
+    x, y = P[:, 0], P[:, 1]
+    ox, oy = Q[:, 0][tk] - x[ri], Q[:, 1][tk] - y[ri]                       # q_k - p_i over the pairs of Q_i
     w_local = weight(p.omega_1 * density / p.rho_0)                         # psi of the plain density
 
     def improved_density(grad: np.ndarray, is_blocked: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -378,11 +386,11 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     if p.vacancy_speed > 0:
         # a robot "sees a vacancy" if a target in range has positive weight and is not the one it is on
         free = (w > 0) & (td > p.delta_1)
-        sees_vacancy = np.bincount(ri, weights=free, minlength=n) > 0
+        sees_vacancy = np.zeros(n, bool)
         own_vacancy = np.full((n, 2), np.nan)
-        if free.any():
-            first = first_where(ri, free)                                   # nearest free target first
-            own_vacancy[ri[first]] = Q[tk[first]]
+        first = first_where(ri, free)                                       # nearest free target first
+        sees_vacancy[ri[first]] = True
+        own_vacancy[ri[first]] = Q[tk[first]]
         hop_prev, at_prev, stamp_prev = state.vacancy_hop, state.vacancy_at, state.vacancy_stamp
         t_now = float(sensed.t)
         ci_, cj_ = ni, nj                                                   # relay candidates (i, j)
@@ -397,11 +405,12 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         has_relay = relay >= 0
         r = np.maximum(relay, 0)
         relay_hop = np.where(has_relay, hop_prev[r], n)
-        valid = has_relay & (relay_hop < n) & np.isfinite(at_prev[r, 0])
+        at_x, at_y = at_prev[:, 0][r], at_prev[:, 1][r]
+        valid = has_relay & (relay_hop < n) & np.isfinite(at_x)
         if p.vacancy_relay == "stamped":
             valid &= stamp_prev[r] >= t_now - p.vacancy_ttl - 1e-9
             # a robot that sees no free target discards a report of a vacancy within its own range Q_i
-            seen = np.hypot(at_prev[r, 0] - P[:, 0], at_prev[r, 1] - P[:, 1]) <= p.r_s - p.target_margin  # nan: False
+            seen = np.hypot(at_x - x, at_y - y) <= p.r_s - p.target_margin  # nan: False
             valid &= ~seen
         vacancy_hop = np.where(sees_vacancy, 0, np.where(valid, np.minimum(relay_hop + 1, n), n)).astype(np.int64)
         vacancy_at = np.where(sees_vacancy[:, None], own_vacancy, np.where(valid[:, None], at_prev[r], np.nan))
@@ -445,8 +454,9 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 
 
 def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: int,
-             p: MeanShiftParams) -> tuple[np.ndarray, np.ndarray]:
-    """rho_{i,k} of eq. (4) and the occupancy flag of (6) for every (robot i, target k) pair within r_s.
+             p: MeanShiftParams, with_occupancy: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """rho_{i,k} of eq. (4) and the occupancy flag of (6) for every (robot i, target k) pair within r_s
+    (the flag only `with_occupancy`; None otherwise: only blocked_rule "occupied" uses it).
 
     A neighbour j of i contributes to rho_{i,k} only if q_k is within r_s of j (g = 0 beyond, eq. (5)),
     so every contribution is a triple (i, j, k) with both (i, k) and (j, k) in the robot-target pair
@@ -457,7 +467,7 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
     """
     e_count = len(tk)
     if e_count == 0:
-        return np.zeros(0), np.zeros(0, bool)
+        return np.zeros(0), (np.zeros(0, bool) if with_occupancy else None)
     # work on the entries sorted by (target, distance): within a target's group, the entries before
     # entry a are the robots at most as far from q_k as robot a
     key = tk * (2.0 * p.r_s + 1.0) + td
@@ -470,21 +480,44 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
         count = run_starts(key_s, index) - group_start
     else:
         count = np.arange(e_count) - group_start                            # every earlier entry; mirrored below
-    a = np.repeat(index, count)                                             # entry a, once per candidate j ...
-    b = np.arange(len(a)) + np.repeat(group_start - (np.cumsum(count) - count), count)   # ... and that j's entry
-    if p.density_rule == "all":
+    # entry e is paired with count[e] candidates j: the entries group_start[e] .. group_start[e] + count[e] - 1,
+    # laid out in one flat array, entry after entry (segment e starts at offsets[e])
+    offsets = np.cumsum(count) - count
+    b = np.arange(int(count.sum())) + np.repeat(group_start - offsets, count)
+    ex, ey = P[:, 0][ri_s], P[:, 1][ri_s]
+    if p.density_rule == "all":                                             # mirrored: every other entry
+        a = np.repeat(index, count)
         a, b = np.concatenate((a, b)), np.concatenate((b, a))
-    ex, ey = P[ri_s, 0], P[ri_s, 1]
-    dx, dy = ex[a] - ex[b], ey[a] - ey[b]
+        ex_a, ey_a = ex[a], ey[a]
+    else:
+        a = None
+        ex_a, ey_a = np.repeat(ex, count), np.repeat(ey, count)
+    dx, dy = ex_a - ex[b], ey_a - ey[b]
     keep = dx * dx + dy * dy <= p.r_s * p.r_s                               # j in N_i
-    a, b = a[keep], b[keep]
     g = p.kappa_1 * influence(td_s, p.sigma, p.r_s)                         # kappa_1 g(||p_j - q_k||) per entry
-    density, occupied = np.empty(e_count), np.zeros(e_count, bool)
-    density[order] = np.bincount(a, weights=g[b], minlength=e_count)
-    occupied[order[a[td_s[b] <= p.delta_1]]] = True                         # some j within delta_1 of q_k
+    weights = g[b] * keep
+    near = (td_s[b] <= p.delta_1) & keep if with_occupancy else None        # j within delta_1 of q_k
+    density, occupied = np.empty(e_count), (np.zeros(e_count, bool) if with_occupancy else None)
+    if a is not None:
+        density[order] = np.bincount(a, weights=weights, minlength=e_count)
+        if with_occupancy:
+            occupied[order] = np.bincount(a, weights=near, minlength=e_count) > 0
+    else:
+        # per-entry sums over its segment (np.add.reduceat needs the empty segments left out)
+        has = count > 0
+        dens_s = np.zeros(e_count)
+        if has.any():
+            dens_s[has] = np.add.reduceat(weights, offsets[has])
+        density[order] = dens_s
+        if with_occupancy:
+            occ_s = np.zeros(e_count, bool)
+            if has.any():
+                occ_s[has] = np.logical_or.reduceat(near, offsets[has])
+            occupied[order] = occ_s
     if p.self_in_neighbourhood:
         density = density + p.kappa_1 * influence(td, p.sigma, p.r_s)
-        occupied = occupied | (td <= p.delta_1)
+        if with_occupancy:
+            occupied = occupied | (td <= p.delta_1)
     return density, occupied
 
 

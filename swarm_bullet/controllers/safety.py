@@ -19,7 +19,8 @@ def neighbour_pairs(positions: np.ndarray, r_s: float, tree: cKDTree | None = No
     i = np.concatenate([pairs[:, 0], pairs[:, 1]])
     j = np.concatenate([pairs[:, 1], pairs[:, 0]])
     x, y = positions[:, 0], positions[:, 1]
-    return i, j, np.hypot(x[i] - x[j], y[i] - y[j])
+    dx, dy = x[i] - x[j], y[i] - y[j]
+    return i, j, np.sqrt(dx * dx + dy * dy)
 
 
 def group_min(values: np.ndarray, groups: np.ndarray, n: int, empty: float) -> np.ndarray:
@@ -65,7 +66,7 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
     else:
         x, y = positions[:, 0], positions[:, 1]
         inv = 1.0 / np.maximum(nd, 1e-12)
-        closing = (v[ni, 0] * (x[nj] - x[ni]) + v[ni, 1] * (y[nj] - y[ni])) * inv   # v_i . (p_j - p_i) / d_ij
+        closing = (v[:, 0][ni] * (x[nj] - x[ni]) + v[:, 1][ni] * (y[nj] - y[ni])) * inv   # v_i . (p_j - p_i) / d_ij
         allowed = margin * np.maximum(gap - clearance, 0.0) / (2.0 * dt)
         ratio = np.where(closing > allowed, allowed / np.maximum(closing, 1e-12), 1.0)
         scale = group_min(ratio, ni, n, empty=1.0)

@@ -48,6 +48,7 @@ import os
 import sys
 from contextlib import contextmanager
 from dataclasses import dataclass
+from itertools import chain
 
 import numpy as np
 import pybullet as p
@@ -64,6 +65,7 @@ _GROUND, _BODY, _GEAR = 1, 2, 4
 
 _WHEEL_JOINTS = ("wheel_left_joint", "wheel_right_joint")
 _POLLING = ("physics", "physics-global", "control")
+_chain = chain.from_iterable
 
 
 @contextmanager
@@ -433,59 +435,81 @@ class BulletWorld:
             p.setJointMotorControlArray(b, idx, vel, targetVelocities=(a, c), forces=forces,
                                         physicsClientId=cid)
 
-    def _candidate_pairs(self) -> list[tuple[int, int, int, int]]:
-        """Pairs (i, j, body_i, body_j) whose bodies could touch within the next control period.
+    def _candidate_pairs(self) -> tuple[list[tuple[int, int, int, int]], np.ndarray]:
+        """Pairs (i, j, body_i, body_j) whose bodies could touch within the next control period,
+        and for each the first physics step (0-based) of the period at which they could.
 
         A footprint moves at most |v| <= v_max; the margin allows 1.5 v_max per robot (transients,
-        pushes), 2 cm of tilt of the body's top edge per robot and 1 cm of slack.
+        pushes), 2 cm of tilt of the body's top edge per robot and 1 cm of slack. After s physics
+        steps of h each, two robots at centre distance d can touch only if
+        d <= 2 r_body + 2 (1.5 v_max s h + 0.02) + 0.01; s = substeps is the period's reach.
         """
         if self._n < 2:
-            return []
+            return [], np.zeros(0, dtype=int)
         r = self.profile.r_body
-        reach = 2.0 * r + 2.0 * (1.5 * self.profile.v_max * self.dt + 0.02) + 0.01
-        ij = cKDTree(self._pos).query_pairs(reach, output_type="ndarray")
+        slack = 2.0 * r + 2.0 * 0.02 + 0.01
+        reach = slack + 2.0 * 1.5 * self.profile.v_max * self.dt
+        tree = cKDTree(self._pos)
+        ij = tree.query_pairs(reach, output_type="ndarray")
         if len(ij) == 0:
-            return []
-        bodies = self._bodies
-        return [(int(i), int(j), int(bodies[i]), int(bodies[j])) for i, j in ij]
+            return [], np.zeros(0, dtype=int)
+        d = np.linalg.norm(self._pos[ij[:, 1]] - self._pos[ij[:, 0]], axis=1)
+        per_step = 2.0 * 1.5 * self.profile.v_max / self.physics_hz
+        # first s with d <= slack + s per_step, less one step of rounding slack; 0-based step s - 1
+        first = np.ceil((d - slack) / per_step).astype(int) - 2
+        first = np.clip(first, 0, self.substeps - 1)
+        order = np.argsort(first, kind="stable")
+        ij, first = ij[order], first[order]
+        b = self._bodies[ij]
+        return list(zip(ij[:, 0].tolist(), ij[:, 1].tolist(), b[:, 0].tolist(), b[:, 1].tolist())), first
 
     def _run_physics(self) -> None:
         cid = self.client
         seen: dict[tuple[int, int], int] = {}
         mode = self.settings.contact_polling
         pairs: list[tuple[int, int, int, int]] = []
+        first = np.zeros(0, dtype=int)
         use_global_each_step = mode == "physics-global"
+        last = self.substeps - 1
         if mode == "physics":
-            pairs = self._candidate_pairs()
+            pairs, first = self._candidate_pairs()
             # Measured: a pair query costs about (2 + 0.035 n) us, the global query about 9 n us
             # (it returns every ground contact too). Use whichever is cheaper.
             n = self._n
-            if len(pairs) * (2.0 + 0.035 * n) > 9.0 * n:
+            queries = int(np.sum(last - first))
+            if queries * (2.0 + 0.035 * n) > 9.0 * n * last:
                 use_global_each_step = True
                 pairs = []
-        last = self.substeps - 1
+        first_list = first.tolist()
+        step_sim = p.stepSimulation
+        get = p.getContactPoints
+        tol = self.settings.contact_tolerance
+        active: list[tuple[int, int, int, int]] = []
+        nxt, m = 0, len(pairs)
+        step0 = self._steps + 1
         for k in range(self.substeps):
-            p.stepSimulation(physicsClientId=cid)
-            step = self._steps + k + 1
+            step_sim(physicsClientId=cid)
             if use_global_each_step or k == last:
-                self._poll_contacts(seen, step)
-            elif pairs:
-                self._poll_pairs(pairs, seen, step)
+                self._poll_contacts(seen, step0 + k)
+                continue
+            # pairs that could touch from this step on join the polled set; a pair seen this
+            # period leaves it (one contact per pair per period)
+            while nxt < m and first_list[nxt] <= k:
+                active.append(pairs[nxt])
+                nxt += 1
+            if active:
+                keep = []
+                for pair in active:
+                    for pt in get(pair[2], pair[3], physicsClientId=cid):
+                        if pt[8] <= tol:
+                            seen[(pair[0], pair[1])] = step0 + k
+                            break
+                    else:
+                        keep.append(pair)
+                active = keep
         self._steps += self.substeps
         h = 1.0 / self.physics_hz
         self._contacts = [Contact(t=s * h, i=i, j=j) for (i, j), s in sorted(seen.items())]
-
-    def _poll_pairs(self, pairs, seen: dict[tuple[int, int], int], step: int) -> None:
-        cid = self.client
-        tol = self.settings.contact_tolerance
-        get = p.getContactPoints
-        for i, j, a, b in pairs:
-            if (i, j) in seen:
-                continue
-            for pt in get(a, b, physicsClientId=cid):
-                if pt[8] <= tol:
-                    seen[(i, j)] = step
-                    break
 
     def _poll_contacts(self, seen: dict[tuple[int, int], int], step: int) -> None:
         plane = self._plane
@@ -494,9 +518,10 @@ class BulletWorld:
         if not pts:
             return
         index_of = self._index_of
-        for pt in pts:
+        # nearly all points are wheels and casters on the ground: drop them first
+        for pt in [pt for pt in pts if pt[2] != plane and pt[1] != plane and pt[8] <= tol]:
             a, b = pt[1], pt[2]
-            if a == plane or b == plane or a == b or pt[8] > tol:
+            if a == b:
                 continue
             i, j = int(index_of[a]), int(index_of[b])
             if i < 0 or j < 0:
@@ -508,12 +533,11 @@ class BulletWorld:
     def _read_poses(self) -> None:
         cid = self.client
         get = p.getBasePositionAndOrientation
-        states = [get(b, physicsClientId=cid) for b in self._body_list]
-        if states:
-            com = np.array([st[0] for st in states], dtype=float)
-            q = np.array([st[1] for st in states], dtype=float)
-        else:
-            com, q = np.zeros((0, 3)), np.zeros((0, 4))
+        n = self._n
+        # one flat float array straight from pybullet's ((x, y, z), (qx, qy, qz, qw)) tuples
+        st = np.fromiter(_chain(_chain(get(b, physicsClientId=cid) for b in self._body_list)),
+                         dtype=float, count=7 * n).reshape(n, 7)
+        com, q = st[:, :3], st[:, 3:]
         # pybullet returns the root's inertial (COM) frame; go back to the base_footprint frame.
         if self._local_inertial_rotated:
             q = _quat_mul(q, self._local_inertial_inv)
@@ -550,9 +574,11 @@ class BulletWorld:
     def _foot_velocities(self) -> tuple[np.ndarray, np.ndarray]:
         """World-frame velocity (n, 3) of each footprint point and angular velocity (n, 3)."""
         cid = self.client
-        vel = [p.getBaseVelocity(b, physicsClientId=cid) for b in self._body_list]
-        lin = np.array([v[0] for v in vel], dtype=float).reshape(-1, 3)
-        ang = np.array([v[1] for v in vel], dtype=float).reshape(-1, 3)
+        get = p.getBaseVelocity
+        n = self._n
+        st = np.fromiter(_chain(_chain(get(b, physicsClientId=cid) for b in self._body_list)),
+                         dtype=float, count=6 * n).reshape(n, 6)
+        lin, ang = st[:, :3], st[:, 3:]
         # velocity of the footprint point: v_com + omega x (r_foot - r_com)
         return lin + np.cross(ang, self._foot - self._com_pos), ang
 
