@@ -3,17 +3,26 @@
     python benchmarks/physics_speed.py            # n = 10, 50, 200, 350 + tracking errors
     python benchmarks/physics_speed.py --quick    # shorter runs
     python benchmarks/physics_speed.py --n 200 --profile paper-sim --polling control
+    python benchmarks/physics_speed.py --repeat 5 --baseline /tmp/old   # A/B against another checkout
 
 RTF = simulated seconds per wall-clock second (the "RTF cpu" column divides by this process's CPU
 time instead, which is steadier on a shared machine). Robots start on a square grid 0.6 m apart and follow random-ish planar commands (a slowly
 turning direction per robot, speed up to v_max, new command every control period of 0.1 s), so
 neighbours do bump into each other. Loading time is reported separately and not counted in the
 real-time factor. The last line is one JSON object with all numbers.
+
+``--baseline DIR`` loads the bullet world of another checkout (``DIR/swarm_bullet``, e.g. made with
+``git archive COMMIT | tar -x -C DIR``) beside this one and runs the two alternately, each run
+starting from the same state, so that both see the same machine load; it prints the ratio of the
+two real-time factors (this / baseline; median and per pair of runs). On a shared machine the
+single RTF figures swing by +-30%, the ratio much less.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
 import json
 import os
 import sys
@@ -34,11 +43,31 @@ def grid(n: int, spacing: float = 0.6) -> np.ndarray:
     return (ij - (side - 1) / 2) * spacing
 
 
+def load_baseline(path: str):
+    """The bullet-world module and robot_profile of the checkout at ``path`` (its swarm_bullet/)."""
+    root = Path(path).resolve() / "swarm_bullet"
+    if not (root / "worlds" / "bullet.py").is_file():
+        raise SystemExit(f"--baseline: no swarm_bullet/worlds/bullet.py under {path}")
+    name = "swarm_bullet_baseline"
+    spec = importlib.util.spec_from_file_location(name, root / "__init__.py",
+                                                  submodule_search_locations=[str(root)])
+    pkg = importlib.util.module_from_spec(spec)
+    sys.modules[name] = pkg
+    spec.loader.exec_module(pkg)
+    return importlib.import_module(name + ".worlds.bullet"), importlib.import_module(name + ".robots")
+
+
 def run_speed(n: int, sim_seconds: float, profile: str, settings: BulletSettings,
-              physics_hz: float, seed: int = 0) -> dict:
-    prof = robot_profile(profile)
+              physics_hz: float, seed: int = 0, impl=None) -> dict:
+    """One timed run; ``impl`` = (bullet module, robots module) of a baseline, or None for this tree."""
+    world_cls, profile_fn = (BulletWorld, robot_profile) if impl is None else \
+        (impl[0].BulletWorld, impl[1].robot_profile)
+    if impl is not None:
+        settings = impl[0].BulletSettings(**{k: getattr(settings, k) for k in (
+            "contact_polling", "merge_fixed_links", "solver_iterations")})
+    prof = profile_fn(profile)
     rng = np.random.default_rng(seed)
-    world = BulletWorld(prof, dt=0.1, physics_hz=physics_hz, settings=settings)
+    world = world_cls(prof, dt=0.1, physics_hz=physics_hz, settings=settings)
     try:
         t0 = time.perf_counter()
         world.reset(grid(n), rng.uniform(-np.pi, np.pi, n))
@@ -121,7 +150,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-tracking", action="store_true")
     ap.add_argument("--repeat", type=int, default=1,
                     help="run each n this many times and keep the fastest run (shared machine)")
+    ap.add_argument("--baseline", metavar="DIR",
+                    help="another checkout to compare with: runs alternate, RTF ratios printed")
     args = ap.parse_args(argv)
+    base = load_baseline(args.baseline) if args.baseline else None
     settings = BulletSettings(contact_polling=args.polling, merge_fixed_links=not args.no_merge,
                               solver_iterations=args.iterations)
     scale = 0.25 if args.quick else 1.0
@@ -131,22 +163,44 @@ def main(argv: list[str] | None = None) -> int:
           f"{settings.merge_fixed_links}")
     print(f"{'n':>5} {'sim s':>6} {'wall s':>7} {'RTF':>7} {'RTF cpu':>8} {'load s':>7} "
           f"{'1st step s':>10} {'contacts':>8} {'tilt deg':>8}")
-    for n in args.n:
-        sim_s = max(1.0, scale * (10.0 if n <= 50 else 4.0 if n <= 200 else 3.0))
-        runs = [run_speed(n, sim_s, args.profile, settings, args.physics_hz)
-                for _ in range(max(1, args.repeat))]
-        row = max(runs, key=lambda r: r["rtf"])
-        row["rtf_all_runs"] = [r["rtf"] for r in runs]
-        rows.append(row)
+    def show(row, label=""):
         print(f"{row['n']:>5} {row['sim_s']:>6.1f} {row['wall_s']:>7.2f} {row['rtf']:>6.2f}x "
               f"{row['rtf_cpu']:>7.2f}x {row['load_s']:>7.2f} {row['first_step_s']:>10.2f} "
-              f"{row['contact_events']:>8} {row['max_tilt_deg']:>8.2f}", flush=True)
+              f"{row['contact_events']:>8} {row['max_tilt_deg']:>8.2f}{label}", flush=True)
+
+    for n in args.n:
+        sim_s = max(1.0, scale * (10.0 if n <= 50 else 4.0 if n <= 200 else 3.0))
+        runs, base_runs = [], []
+        for _ in range(max(1, args.repeat)):
+            if base is not None:
+                base_runs.append(run_speed(n, sim_s, args.profile, settings, args.physics_hz,
+                                           impl=base))
+            runs.append(run_speed(n, sim_s, args.profile, settings, args.physics_hz))
+        row = max(runs, key=lambda r: r["rtf"])
+        row["rtf_all_runs"] = [r["rtf"] for r in runs]
+        if base is not None:
+            brow = max(base_runs, key=lambda r: r["rtf"])
+            ratios = [a["rtf"] / b["rtf"] for a, b in zip(runs, base_runs)]
+            cpu_ratios = [a["rtf_cpu"] / b["rtf_cpu"] for a, b in zip(runs, base_runs)]
+            row["baseline"] = {"rtf": brow["rtf"], "rtf_cpu": brow["rtf_cpu"],
+                               "rtf_all_runs": [r["rtf"] for r in base_runs],
+                               "contact_events": brow["contact_events"],
+                               "ratio_of_best": row["rtf"] / brow["rtf"],
+                               "ratio_median": float(np.median(ratios)), "ratios": ratios,
+                               "cpu_ratio_median": float(np.median(cpu_ratios))}
+            show(brow, "  (baseline)")
+            show(row, f"  (this: x{row['rtf'] / brow['rtf']:.3f} best/best, "
+                      f"x{np.median(ratios):.3f} median of pairs, cpu x{np.median(cpu_ratios):.3f})")
+        else:
+            show(row)
+        rows.append(row)
     try:
         load = list(os.getloadavg())
     except OSError:
         load = None
     print(f"load average at the end: {load}")
     result = {"profile": args.profile, "load_average": load, "repeat": args.repeat, "physics_hz": args.physics_hz, "polling": args.polling,
+              "baseline": args.baseline,
               "merge_fixed_links": settings.merge_fixed_links,
               "solver_iterations": args.iterations, "speed": rows}
     if not args.no_tracking:

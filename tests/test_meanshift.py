@@ -59,6 +59,49 @@ def test_density_eq4_eq5_by_hand():
     assert not np.any(ri == 3)
 
 
+def _density_by_definition(P, Q, p):
+    """Eq. (4) written out robot by robot, target by target (the vectorised _density must agree)."""
+    rho, occupied = {}, {}
+    for i in range(len(P)):
+        for k in range(len(Q)):
+            d_ik = np.linalg.norm(P[i] - Q[k])
+            if d_ik > p.r_s:
+                continue                                              # q_k not in Q_i
+            total, occ = 0.0, False
+            for j in range(len(P)):
+                if j == i and not p.self_in_neighbourhood:
+                    continue
+                if np.linalg.norm(P[i] - P[j]) > p.r_s:
+                    continue                                          # j not in N_i
+                d_jk = np.linalg.norm(P[j] - Q[k])
+                if p.density_rule == "closer" and j != i and not d_jk < d_ik:
+                    continue
+                if d_jk <= p.r_s:
+                    total += p.kappa_1 * math.exp(-d_jk ** 2 / (2 * p.sigma ** 2))
+                occ |= d_jk <= p.delta_1
+            rho[i, k], occupied[i, k] = total, occ
+    return rho, occupied
+
+
+@pytest.mark.parametrize("rule", ["all", "closer"])
+@pytest.mark.parametrize("self_in", [False, True])
+def test_density_matches_its_definition_with_ties(rule, self_in):
+    rng = np.random.default_rng(3)
+    p = ms.MeanShiftParams(density_rule=rule, self_in_neighbourhood=self_in)
+    for _ in range(15):
+        Q = rng.uniform(0, 4, (int(rng.integers(1, 12)), 2))
+        P = rng.uniform(0, 4, (int(rng.integers(2, 14)), 2))
+        P[: len(Q) // 2] = Q[: min(len(Q) // 2, len(P))]                  # some robots exactly on targets
+        P[-1] = Q[0] + [0.5, 0.0]; P[-2] = Q[0] - [0.5, 0.0]               # two robots tied for q_0
+        ri, tk, td = _pairs(P, Q, p.r_s)
+        rho, occ = ms._density(P, ri, tk, td, len(P), p)
+        want_rho, want_occ = _density_by_definition(P, Q, p)
+        assert len(ri) == len(want_rho)
+        for e in range(len(ri)):
+            assert rho[e] == pytest.approx(want_rho[ri[e], tk[e]], abs=1e-12)
+            assert occ[e] == want_occ[ri[e], tk[e]]
+
+
 def test_influence_is_zero_beyond_r_s():
     assert ms.influence(np.array([1.71]), 0.32, 1.7)[0] == 0.0
     assert ms.influence(np.array([0.32]), 0.32, 1.7)[0] == pytest.approx(math.exp(-0.5))

@@ -306,20 +306,28 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     ox, oy = Q[:, 0][tk] - x[ri], Q[:, 1][tk] - y[ri]                       # q_k - p_i over the pairs of Q_i
     w_local = weight(p.omega_1 * density / p.rho_0)                         # psi of the plain density
 
-    def improved_density(grad: np.ndarray, is_blocked: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Eqs. (9)-(10): rho* = omega_1 rho + omega_2 phi, phi from the angle to grad h_i.
-        Also returns |grad h_i| and cos(angle) per pair (the shift below reuses them)."""
+    def improved_weights(grad: np.ndarray, is_blocked: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eqs. (9)-(10) and (15): psi(rho* / rho_0) per pair, rho* = omega_1 rho + omega_2 phi, phi the
+        angle between grad h_i and q_k - p_i over pi. Also returns |grad h_i| per robot and the cosine
+        per pair (the shift below reuses it; 0 where it was not needed).
+        phi >= 0, so a pair whose plain psi(omega_1 rho / rho_0) is already 0 has weight 0 whatever phi
+        is: the angle is only computed for the others."""
         gx, gy = grad[:, 0], grad[:, 1]
         gnorm = np.hypot(gx, gy)
         gnorm_pair = gnorm[ri]
-        # cos of the angle between grad h_i and q_k - p_i; a robot exactly on q_k gets cos = 0, phi = 1/2
-        cos = (gx[ri] * ox + gy[ri] * oy) / np.maximum(gnorm_pair * td, 1e-12)
-        phi = np.arccos(np.minimum(np.maximum(cos, -1.0), 1.0)) / np.pi
         no_phi = gnorm_pair == 0                                            # phi = 0 when grad h_i = 0
         if is_blocked is not None:
             no_phi |= is_blocked[ri]
-        phi[no_phi] = 0.0
-        return p.omega_1 * density + p.omega_2 * phi, gnorm, cos
+        w = np.where(no_phi, w_local, 0.0)
+        idx = np.flatnonzero((w_local > 0) & ~no_phi)
+        r = ri[idx]
+        # cos of the angle; a robot exactly on q_k gets cos = 0, phi = 1/2
+        cos_needed = (gx[r] * ox[idx] + gy[r] * oy[idx]) / np.maximum(gnorm_pair[idx] * td[idx], 1e-12)
+        phi = np.arccos(np.minimum(np.maximum(cos_needed, -1.0), 1.0)) / np.pi
+        w[idx] = weight((p.omega_1 * density[idx] + p.omega_2 * phi) / p.rho_0)
+        cos = np.zeros(len(ri))
+        cos[idx] = cos_needed
+        return w, gnorm, cos
 
     # h_i of this cycle for common robots, eq. (7), capped at n
     h_common = np.minimum(h_min_eq7 + 1, n)
@@ -327,15 +335,13 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         h_new = np.where(blocked, 0, h_common)
         h_self = h_new if p.gradient_hop == "updated" else h_prev
         grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min)
-        rho_star, gnorm, cos = improved_density(grad, blocked)
-        w = weight(rho_star / p.rho_0)
+        w, gnorm, cos = improved_weights(grad, blocked)
     else:
         # "no-weight": blocked iff every psi(rho*/rho_0) is zero. The gradient needs h_i first, so the
         # robot evaluates its weights with last cycle's role, then settles its role for this cycle.
         h_self = h_prev if p.gradient_hop == "broadcast" else h_common
         grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min)
-        rho_star, gnorm, cos = improved_density(grad, None)
-        w = weight(rho_star / p.rho_0)
+        w, gnorm, cos = improved_weights(grad, None)
         blocked = has_targets & (np.bincount(ri, weights=w_local, minlength=n) == 0)
         w = np.where(blocked[ri], w_local, w)
         h_new = np.where(blocked, 0, h_common)
