@@ -6,6 +6,8 @@
 Robots are placed as they are mid-run (most on targets of a dna lattice, some around it), the
 controller and world are stepped `--steps` times, and the median step time is reported together
 with the per-robot cost (microseconds per robot per step) so the scaling can be read as a ratio.
+This is repeated `--repeat` times (default 5) and the fastest median is reported (the others are
+slowed by whatever else the machine runs); the JSON line also has every repeat's median.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from swarm_bullet.shapes import make_shape
 from swarm_bullet.worlds.kinematic import KinematicWorld
 
 
-def measure(n: int, steps: int, shape: str = "dna") -> dict:
+def measure(n: int, steps: int, shape: str = "dna", repeat: int = 1) -> dict:
     spec = CONTROLLERS["meanshift"]
     params = spec.make_params("paper-sim", {})
     targets = make_shape(shape, n, 1.0).targets
@@ -32,28 +34,33 @@ def measure(n: int, steps: int, shape: str = "dna") -> dict:
     # mid-run: 80% of robots near targets, the rest where they started
     on = rng.random(n) < 0.8
     positions = np.where(on[:, None], targets + rng.normal(0, 0.1, targets.shape), start)
-    world = KinematicWorld(0.1)
-    world.reset(positions, np.zeros(n))
-    state = spec.init(n, targets, params, rng)
-    times = []
-    for k in range(steps + 5):
-        t0 = time.perf_counter()
-        v, state = spec.step(Sensed(world.positions, targets, 0.1, k * 0.1), state, params, rng)
-        world.step(v)
-        if k >= 5:
-            times.append(time.perf_counter() - t0)
-    med = float(np.median(times))
-    return {"n": n, "median_ms": round(med * 1e3, 3), "us_per_robot": round(med * 1e6 / n, 2)}
+    medians = []
+    for _ in range(repeat):
+        world = KinematicWorld(0.1)
+        world.reset(positions, np.zeros(n))
+        state = spec.init(n, targets, params, np.random.default_rng(0))
+        times = []
+        for k in range(steps + 5):
+            t0 = time.perf_counter()
+            v, state = spec.step(Sensed(world.positions, targets, 0.1, k * 0.1), state, params, rng)
+            world.step(v)
+            if k >= 5:
+                times.append(time.perf_counter() - t0)
+        medians.append(float(np.median(times)))
+    med = min(medians)
+    return {"n": n, "median_ms": round(med * 1e3, 3), "us_per_robot": round(med * 1e6 / n, 2),
+            "repeat_medians_ms": [round(m * 1e3, 3) for m in medians]}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", default="50,200,350,1000,2000")
     ap.add_argument("--steps", type=int, default=60)
+    ap.add_argument("--repeat", type=int, default=5, help="repeats per n; the fastest median is reported")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args(argv)
     ns = [50, 200, 350] if args.quick else [int(x) for x in args.n.split(",")]
-    rows = [measure(n, args.steps) for n in ns]
+    rows = [measure(n, args.steps, repeat=args.repeat) for n in ns]
     print(f"{'n':>6}{'ms/step':>10}{'us/robot':>10}{'vs n=' + str(ns[0]):>10}")
     for r in rows:
         print(f"{r['n']:>6}{r['median_ms']:>10.3f}{r['us_per_robot']:>10.2f}{r['us_per_robot'] / rows[0]['us_per_robot']:>10.2f}")
