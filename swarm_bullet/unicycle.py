@@ -171,6 +171,7 @@ def limit_closing(
     r_body: float, v_max: float, dt: float, margin: float = 0.95, clearance: float = 0.01,
     braking: np.ndarray | None = None, turn_floor: float = 0.25,
     deceleration: float | None = None, yaw_rate: np.ndarray | None = None,
+    tree: cKDTree | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(U5) the paper's collision bound (17), applied to the motion a unicycle really makes.
 
@@ -194,7 +195,8 @@ def limit_closing(
     v is scaled by the limit, omega by no less than `turn_floor` of it: a robot that may not drive
     toward a neighbour must still be able to turn away (scaling omega with v froze pairs face to
     face), but a real robot's footprint wobbles when it spins fast, so the turn is slowed too.
-    `clearance` absorbs the wheels' lag.
+    `clearance` absorbs the wheels' lag. `tree`: a `cKDTree` on `positions` to reuse, if the caller
+    has one.
     """
     v = np.asarray(v, dtype=float)
     omega = np.asarray(omega, dtype=float)
@@ -202,18 +204,22 @@ def limit_closing(
     n = len(v)
     if n < 2:
         return v, omega
+    # (x, y columns written out: the same arithmetic as np.linalg.norm / einsum, fewer temporaries)
     coast = np.zeros((n, 2)) if braking is None else np.asarray(braking, dtype=float)
-    max_coast = float(np.linalg.norm(coast, axis=1).max(initial=0.0))
+    cx, cy = coast[:, 0], coast[:, 1]
+    max_coast = float(np.sqrt(np.max(cx * cx + cy * cy)))
     stop_max = 0.0 if deceleration is None else v_max * v_max / (2.0 * deceleration)
     reach = 2.0 * (r_body + clearance) + 2.0 * (v_max * dt + max(max_coast, stop_max)) + 2.0 * max_coast
-    pairs = cKDTree(positions).query_pairs(reach, output_type="ndarray")
+    pairs = (cKDTree(positions) if tree is None else tree).query_pairs(reach, output_type="ndarray")
     if len(pairs) == 0:
         return v, omega
     i = np.concatenate([pairs[:, 0], pairs[:, 1]])
     j = np.concatenate([pairs[:, 1], pairs[:, 0]])
-    offset = positions[j] - positions[i]
-    d = np.linalg.norm(offset, axis=1)
-    u = offset / np.maximum(d, 1e-12)[:, None]
+    px, py = positions[:, 0], positions[:, 1]
+    ox, oy = px[j] - px[i], py[j] - py[i]
+    d = np.sqrt(ox * ox + oy * oy)
+    inv = np.maximum(d, 1e-12)
+    ux, uy = ox / inv, oy / inv
     # heading sweep over the period: [lo, lo + width]; direction of travel is theta (+ pi reversing)
     theta = np.asarray(headings, dtype=float)
     turn_lo = np.minimum(omega, 0.0)
@@ -224,13 +230,13 @@ def limit_closing(
         turn_hi = np.maximum(turn_hi, yaw_rate)
     lo = theta + turn_lo * dt + np.where(v < 0.0, np.pi, 0.0)
     width = (turn_hi - turn_lo) * dt
-    alpha = lo[i] - np.arctan2(u[:, 1], u[:, 0])       # angle of travel relative to u_ij, at lo
+    alpha = lo[i] - np.arctan2(uy, ux)                  # angle of travel relative to u_ij, at lo
     wi = width[i]
     holds_u = np.mod(-alpha, 2.0 * np.pi) <= wi          # the sweep passes through u_ij itself
     best_cos = np.where(holds_u, 1.0, np.maximum(np.cos(alpha), np.cos(alpha + wi)))
-    closing = np.abs(v[i]) * best_cos                    # m/s toward j, worst case over the sweep
-    k_i = np.maximum(np.einsum("ij,ij->i", coast[i], u), 0.0)
-    k_j = np.maximum(-np.einsum("ij,ij->i", coast[j], u), 0.0)
+    closing = np.abs(v)[i] * best_cos                    # m/s toward j, worst case over the sweep
+    k_i = np.maximum(cx[i] * ux + cy[i] * uy, 0.0)
+    k_j = np.maximum(-(cx[j] * ux + cy[j] * uy), 0.0)
     share = 0.5 * margin * np.maximum(d - 2.0 * (r_body + clearance), 0.0)
     budget = share - np.maximum(k_j - share, 0.0)
     allowed = (budget - k_i) / dt                         # while c^2 / (2 a) <= k_i

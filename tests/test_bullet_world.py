@@ -225,6 +225,26 @@ def test_proximity_gated_polling_equals_global_polling(prof):
     assert len(coarse) <= len(ref)
 
 
+def test_end_of_period_safety_net_sees_a_robot_that_broke_the_candidate_bounds():
+    """A robot that jumps (moved by pybullet behind the world's back) is no candidate pair; the
+    check after the period sees it travelled too far and runs the global query."""
+    prof = ROBOT_PROFILES["turtlebot3-burger"]
+    with BulletWorld(prof) as w:
+        w.reset(np.array([[0.0, 0.0], [3.0, 0.0]]), np.array([0.0, np.pi]))
+        w.step(np.zeros((2, 2)))
+        body = int(w._bodies[1])
+        com, orn = p.getBasePositionAndOrientation(body, physicsClientId=w.client)
+        jump = 3.0 - (2 * prof.r_body + 0.005)
+        p.resetBasePositionAndOrientation(body, (com[0] - jump, com[1], com[2]), orn,
+                                          physicsClientId=w.client)
+        wheel = prof.v_max / prof.wheel_radius
+        w.step_wheels(np.array([0.0, wheel]), np.array([0.0, wheel]))   # robot 1 drives into 0
+        assert [(c.i, c.j) for c in w.contacts()] == [(0, 1)]
+        w.step_wheels(np.array([0.0, wheel]), np.array([0.0, wheel]))   # now a candidate pair
+        assert [(c.i, c.j) for c in w.contacts()] == [(0, 1)]
+        assert w.contacts()[0].t == pytest.approx(w.time - w.dt + 1 / w.physics_hz)
+
+
 @pytest.mark.parametrize("prof", PROFILES, ids=lambda pr: pr.name)
 def test_safety_limit_keeps_a_crowd_from_touching(prof):
     """The same crowded random run as above, with the world's collision bound (U5) on: no contact."""

@@ -10,18 +10,25 @@ of its footprint circle), not the centre of mass that pybullet returns.
 Contact sensing (``contact_polling="physics"``, the default) looks at every physics step, so
 a touch that lasts one physics step is still seen. Before each control period, a k-d tree on
 the poses picks the pairs that could touch within it: centre distance below
-2 r_body + 2 (1.5 v_max dt + 2 cm) + 1 cm. These pairs are queried after each physics step with
-``getContactPoints(a, b)``, which took 7-14 us at n = 200-350. One global ``getContactPoints()``
-call, filtered to robot-robot pairs, runs after the last physics step of the period. A global
-call costs about 9 us per robot (2 ms at n = 200), because it also returns every wheel-ground
-point, so one every physics step (``"physics-global"``) cost about 40% of the run at n = 200.
-When the pairs would cost more than a global call, the global call is used every step.
-``tests/test_bullet_world.py`` checks that both modes give identical events. ``"control"``
-polls only once per period: it is as fast, but it misses short touches. In a crowded paper-sim
-trial it saw 269 of 389 pair-steps and 84 of 101 pairs. `contacts()` returns one
-`Contact(t, i, j)` per touching pair per control period, where t is the first physics step of
-that period in which they touched. A pair touches when a contact point has distance
+2 r_body + 2 (1.5 v_max dt + 2 cm) + 1 cm. Each pair is queried with ``getContactPoints(a, b)``
+after every physics step from the first one at which it could touch (the same bound with the
+time so far instead of dt), until it is seen; a query took 7-14 us at n = 200-350. After the
+last physics step the poses are read, and if some robot broke the bounds behind the pair list
+(it travelled more than 1.5 v_max (dt - one physics step) plus its lean, with 2 cm for the
+lean), one global ``getContactPoints()`` call, filtered to robot-robot pairs, is the safety net.
+(It used to run after every period. A global call costs about 9 us per robot, 2 ms at n = 200,
+because it also returns every wheel-ground point.) When the pair queries would cost more than a
+global call every physics step (``"physics-global"``, the reference), the global call is used
+every step. ``tests/test_bullet_world.py`` checks that both modes give identical events.
+``"control"`` polls only once per period: it is as fast, but it misses short touches. In a
+crowded paper-sim trial it saw 269 of 389 pair-steps and 84 of 101 pairs. `contacts()` returns
+one `Contact(t, i, j)` per touching pair per control period, where t is the first physics step
+of that period in which they touched. A pair touches when a contact point has distance
 <= 0.1 mm.
+
+Per control step the world's own Python work (transform, U5, motor commands, pose and velocity
+reads, contact queries) was 25-30% of the time at n = 10 and 12-15% at n = 200; the rest is
+``stepSimulation``. A robot whose wheel targets did not change is not sent them again.
 
 Settings. They are from /work/shared/notes/pybullet-measurements.md, checked again with
 ``benchmarks/physics_speed.py``:
@@ -149,8 +156,12 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotate vectors v ((n, 3) or (3,)) by unit quaternions q (n, 4), (x, y, z, w) order."""
     x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    v = np.broadcast_to(v, (q.shape[0], 3))
-    vx, vy, vz = v[:, 0], v[:, 1], v[:, 2]
+    v = np.asarray(v, dtype=float)
+    if v.ndim == 1:        # one vector for all: scalars (the same arithmetic, fewer temporaries)
+        vx, vy, vz = float(v[0]), float(v[1]), float(v[2])
+    else:
+        v = np.broadcast_to(v, (q.shape[0], 3))
+        vx, vy, vz = v[:, 0], v[:, 1], v[:, 2]
     tx = 2.0 * (y * vz - z * vy)
     ty = 2.0 * (z * vx - x * vz)
     tz = 2.0 * (x * vy - y * vx)
@@ -257,6 +268,9 @@ class BulletWorld:
         self._local_inertial_offset = False
         self._body_list: list[int] = []
         self._foot = np.zeros((0, 3))
+        self._tree: cKDTree | None = None      # k-d tree on _pos (built when first needed)
+        self._sent = (np.zeros(0), np.zeros(0))  # wheel targets last sent to pybullet
+        self._body_top = 0.0                   # height of the body's top above the footprint
 
     # ------------------------------------------------------------------ setup
     def _setup_engine(self) -> None:
@@ -367,6 +381,8 @@ class BulletWorld:
             self._local_inertial_pos = np.asarray(info[3], dtype=float)
             lq = np.asarray(info[4], dtype=float)
             self._local_inertial_inv = np.array([-lq[0], -lq[1], -lq[2], lq[3]])
+        # spawned with the footprint at z = 0: the top of the root's box is the body's top
+        self._body_top = float(p.getAABB(int(bodies[0]), -1, physicsClientId=cid)[1][2]) if n else 0.0
         self._local_inertial_rotated = not np.allclose(self._local_inertial_inv, [0, 0, 0, 1],
                                                        rtol=0.0, atol=1e-15)
         self._local_inertial_offset = bool(np.any(self._local_inertial_pos != 0.0))
@@ -379,6 +395,7 @@ class BulletWorld:
         self._last_v = np.zeros(n)
         self._last_omega = np.zeros(n)
         self._contacts = []
+        self._sent = (np.zeros(n), np.zeros(n))   # reset() set every wheel target to 0
         self._read_poses()
 
     # ------------------------------------------------------------------ stepping
@@ -401,7 +418,7 @@ class BulletWorld:
             braking = planar * (speed / (2.0 * a))[:, None]
             v, omega = limit_closing(v, omega, self._pos, self._head, r_body=self.profile.r_body,
                                      v_max=self.profile.v_max, dt=self.dt, braking=braking,
-                                     deceleration=a, yaw_rate=ang[:, 2])
+                                     deceleration=a, yaw_rate=ang[:, 2], tree=self._kdtree())
             wl, wr = wheel_speeds(v, omega, self.params.wheel_radius, self.params.wheel_separation)
         if self.actuator_noise > 0:
             wl = wl * (1.0 + self._noise_rng.normal(0.0, self.actuator_noise, wl.shape))
@@ -412,7 +429,6 @@ class BulletWorld:
         self._send_wheels(wl, wr)
         self._last_v, self._last_omega = v, omega
         self._run_physics()
-        self._read_poses()
 
     def step_wheels(self, w_left: np.ndarray, w_right: np.ndarray) -> None:
         """Hold wheel angular speeds (rad/s, each (n,)) for one control period (tests, tuning)."""
@@ -424,16 +440,32 @@ class BulletWorld:
         self._last_omega = r * (wr - wl) / b
         self._send_wheels(wl, wr)
         self._run_physics()
-        self._read_poses()
 
     def _send_wheels(self, wl: np.ndarray, wr: np.ndarray) -> None:
+        """Set the wheel motors' target speeds; a robot whose targets did not change is skipped
+        (pybullet keeps a motor's target until it is set again: the same physics)."""
         cid = self.client
         idx = self._wheel_idx
         forces = [self.wheel_torque, self.wheel_torque]
         vel = p.VELOCITY_CONTROL
-        for b, a, c in zip(self._body_list, wl.tolist(), wr.tolist()):
+        wl = np.asarray(wl, dtype=float)
+        wr = np.asarray(wr, dtype=float)
+        old_l, old_r = self._sent
+        changed = np.flatnonzero((wl != old_l) | (wr != old_r))
+        if len(changed) == self._n:
+            todo = zip(self._body_list, wl.tolist(), wr.tolist())
+        else:
+            todo = zip(self._bodies[changed].tolist(), wl[changed].tolist(), wr[changed].tolist())
+        for b, a, c in todo:
             p.setJointMotorControlArray(b, idx, vel, targetVelocities=(a, c), forces=forces,
                                         physicsClientId=cid)
+        self._sent = (wl.copy(), wr.copy())
+
+    def _kdtree(self) -> cKDTree:
+        """A k-d tree on the current positions (shared by U5 and the contact pairs of a step)."""
+        if self._tree is None:
+            self._tree = cKDTree(self._pos)
+        return self._tree
 
     def _candidate_pairs(self) -> tuple[list[tuple[int, int, int, int]], np.ndarray]:
         """Pairs (i, j, body_i, body_j) whose bodies could touch within the next control period,
@@ -449,21 +481,23 @@ class BulletWorld:
         r = self.profile.r_body
         slack = 2.0 * r + 2.0 * 0.02 + 0.01
         reach = slack + 2.0 * 1.5 * self.profile.v_max * self.dt
-        tree = cKDTree(self._pos)
-        ij = tree.query_pairs(reach, output_type="ndarray")
+        ij = self._kdtree().query_pairs(reach, output_type="ndarray")
         if len(ij) == 0:
             return [], np.zeros(0, dtype=int)
-        d = np.linalg.norm(self._pos[ij[:, 1]] - self._pos[ij[:, 0]], axis=1)
+        i, j = ij[:, 0], ij[:, 1]
+        x, y = self._pos[:, 0], self._pos[:, 1]
+        dx, dy = x[j] - x[i], y[j] - y[i]
+        d = np.sqrt(dx * dx + dy * dy)
         per_step = 2.0 * 1.5 * self.profile.v_max / self.physics_hz
         # first s with d <= slack + s per_step, less one step of rounding slack; 0-based step s - 1
-        first = np.ceil((d - slack) / per_step).astype(int) - 2
-        first = np.clip(first, 0, self.substeps - 1)
+        first = np.clip(np.ceil((d - slack) / per_step).astype(int) - 2, 0, self.substeps - 1)
         order = np.argsort(first, kind="stable")
-        ij, first = ij[order], first[order]
-        b = self._bodies[ij]
-        return list(zip(ij[:, 0].tolist(), ij[:, 1].tolist(), b[:, 0].tolist(), b[:, 1].tolist())), first
+        i, j, first = i[order], j[order], first[order]
+        b = self._bodies
+        return list(zip(i.tolist(), j.tolist(), b[i].tolist(), b[j].tolist())), first
 
     def _run_physics(self) -> None:
+        """Run one control period of physics steps, sensing contacts, then read the poses."""
         cid = self.client
         seen: dict[tuple[int, int], int] = {}
         mode = self.settings.contact_polling
@@ -476,8 +510,8 @@ class BulletWorld:
             # Measured: a pair query costs about (2 + 0.035 n) us, the global query about 9 n us
             # (it returns every ground contact too). Use whichever is cheaper.
             n = self._n
-            queries = int(np.sum(last - first))
-            if queries * (2.0 + 0.035 * n) > 9.0 * n * last:
+            queries = int(np.sum(self.substeps - first))
+            if queries * (2.0 + 0.035 * n) > 9.0 * n * self.substeps:
                 use_global_each_step = True
                 pairs = []
         first_list = first.tolist()
@@ -487,10 +521,13 @@ class BulletWorld:
         active: list[tuple[int, int, int, int]] = []
         nxt, m = 0, len(pairs)
         step0 = self._steps + 1
+        polled = mode != "control" and not use_global_each_step
         for k in range(self.substeps):
             step_sim(physicsClientId=cid)
-            if use_global_each_step or k == last:
+            if use_global_each_step:
                 self._poll_contacts(seen, step0 + k)
+                continue
+            if not polled:
                 continue
             # pairs that could touch from this step on join the polled set; a pair seen this
             # period leaves it (one contact per pair per period)
@@ -507,9 +544,35 @@ class BulletWorld:
                     else:
                         keep.append(pair)
                 active = keep
+        start = self._pos
+        self._read_poses()
+        if mode == "control" or (polled and self._outside_candidate_bounds(start)):
+            # one global query after the last step: every touching pair ("control"), or the
+            # safety net for a robot that broke the assumptions behind the candidate pairs
+            self._poll_contacts(seen, step0 + last)
         self._steps += self.substeps
         h = 1.0 / self.physics_hz
         self._contacts = [Contact(t=s * h, i=i, j=j) for (i, j), s in sorted(seen.items())]
+
+    def _outside_candidate_bounds(self, start: np.ndarray) -> bool:
+        """Whether, at the end of a period, a pair outside the candidate list could be touching.
+
+        The candidate list allows each robot 1.5 v_max dt of travel and 2 cm for its body's tilt
+        (its top edge leans out by at most body_top sin(tilt) beyond r_body). A pair outside
+        it could touch only if some robot used more: travel from the period's start, plus one
+        more physics step of 1.5 v_max (the contact points are from the step before the poses
+        read now), plus its lean.
+        """
+        if self._n < 2:
+            return False
+        allowance = 1.5 * self.profile.v_max * (self.dt - 1.0 / self.physics_hz) + 0.02
+        dx, dy = self._pos[:, 0] - start[:, 0], self._pos[:, 1] - start[:, 1]
+        travel = np.sqrt(dx * dx + dy * dy)
+        # sin(tilt) from the z component of the body's up axis, 1 - 2 (qx^2 + qy^2) (1 if upside down)
+        qx, qy = self._quat[:, 0], self._quat[:, 1]
+        up_z = 1.0 - 2.0 * (qx * qx + qy * qy)
+        sin_tilt = np.where(up_z > 0.0, np.sqrt(np.maximum(1.0 - up_z * up_z, 0.0)), 1.0)
+        return bool(np.any(travel + self._body_top * sin_tilt > allowance))
 
     def _poll_contacts(self, seen: dict[tuple[int, int], int], step: int) -> None:
         plane = self._plane
@@ -548,6 +611,7 @@ class BulletWorld:
         self._quat = q
         self._pos = foot[:, :2].copy()
         self._head = _yaw(q)
+        self._tree = None
 
     # ------------------------------------------------------------------ state
     @property
@@ -579,8 +643,17 @@ class BulletWorld:
         st = np.fromiter(_chain(_chain(get(b, physicsClientId=cid) for b in self._body_list)),
                          dtype=float, count=6 * n).reshape(n, 6)
         lin, ang = st[:, :3], st[:, 3:]
-        # velocity of the footprint point: v_com + omega x (r_foot - r_com)
-        return lin + np.cross(ang, self._foot - self._com_pos), ang
+        # velocity of the footprint point: v_com + omega x (r_foot - r_com); np.cross written out
+        # (the same products and differences, without its ~20 us of set-up)
+        rel = self._foot - self._com_pos
+        ax, ay, az = ang[:, 0], ang[:, 1], ang[:, 2]
+        rx, ry, rz = rel[:, 0], rel[:, 1], rel[:, 2]
+        out = np.empty((n, 3))
+        out[:, 0] = ay * rz - az * ry
+        out[:, 1] = az * rx - ax * rz
+        out[:, 2] = ax * ry - ay * rx
+        out += lin
+        return out, ang
 
     def body_velocities(self) -> tuple[np.ndarray, np.ndarray]:
         """Achieved (forward speed along the heading m/s, yaw rate rad/s) of each footprint."""
