@@ -110,11 +110,13 @@ def unicycle_commands(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(U1)-(U2): planar commands f (n, 2) and headings (n,) -> unsaturated (v, omega), each (n,)."""
     f = np.asarray(velocities, dtype=float).reshape(-1, 2)
-    h, h_perp = heading_vectors(np.asarray(headings, dtype=float).reshape(-1))
-    if h.shape[0] != f.shape[0]:
-        raise ValueError(f"{f.shape[0]} velocities but {h.shape[0]} headings")
-    v = np.einsum("ij,ij->i", h, f)
-    omega = k_omega * np.einsum("ij,ij->i", h_perp, f)
+    theta = np.asarray(headings, dtype=float).reshape(-1)
+    if theta.shape[0] != f.shape[0]:
+        raise ValueError(f"{f.shape[0]} velocities but {theta.shape[0]} headings")
+    c, s = np.cos(theta), np.sin(theta)
+    fx, fy = f[:, 0], f[:, 1]
+    v = c * fx + s * fy                       # h . f
+    omega = k_omega * ((-s) * fx + c * fy)    # k h_perp . f
     return v, omega
 
 

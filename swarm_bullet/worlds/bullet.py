@@ -485,14 +485,18 @@ class BulletWorld:
         if len(ij) == 0:
             return [], np.zeros(0, dtype=int)
         i, j = ij[:, 0], ij[:, 1]
-        x, y = self._pos[:, 0], self._pos[:, 1]
-        dx, dy = x[j] - x[i], y[j] - y[i]
-        d = np.sqrt(dx * dx + dy * dy)
-        per_step = 2.0 * 1.5 * self.profile.v_max / self.physics_hz
-        # first s with d <= slack + s per_step, less one step of rounding slack; 0-based step s - 1
-        first = np.clip(np.ceil((d - slack) / per_step).astype(int) - 2, 0, self.substeps - 1)
-        order = np.argsort(first, kind="stable")
-        i, j, first = i[order], j[order], first[order]
+        if len(ij) <= 8:
+            # a few pairs: polling them from the first step costs less than working out when
+            first = np.zeros(len(ij), dtype=int)
+        else:
+            x, y = self._pos[:, 0], self._pos[:, 1]
+            dx, dy = x[j] - x[i], y[j] - y[i]
+            d = np.sqrt(dx * dx + dy * dy)
+            per_step = 2.0 * 1.5 * self.profile.v_max / self.physics_hz
+            # first s with d <= slack + s per_step, less one step of slack; 0-based step s - 1
+            first = np.clip(np.ceil((d - slack) / per_step).astype(int) - 2, 0, self.substeps - 1)
+            order = np.argsort(first, kind="stable")
+            i, j, first = i[order], j[order], first[order]
         b = self._bodies
         return list(zip(i.tolist(), j.tolist(), b[i].tolist(), b[j].tolist())), first
 
@@ -510,7 +514,7 @@ class BulletWorld:
             # Measured: a pair query costs about (2 + 0.035 n) us, the global query about 9 n us
             # (it returns every ground contact too). Use whichever is cheaper.
             n = self._n
-            queries = int(np.sum(self.substeps - first))
+            queries = len(pairs) * self.substeps - int(first.sum())
             if queries * (2.0 + 0.035 * n) > 9.0 * n * self.substeps:
                 use_global_each_step = True
                 pairs = []
