@@ -1,7 +1,14 @@
 """The pybullet world: URDFs, tracking, contact sensing, determinism (swarm_bullet.worlds.bullet)."""
 
+import json
 import math
+import os
+import select
+import shutil
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
+from contextlib import contextmanager
 
 import numpy as np
 import pybullet as p
@@ -315,3 +322,91 @@ def test_gui_without_display_is_a_clear_error(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     with pytest.raises(InputError, match="display"):
         BulletWorld(ROBOT_PROFILES["turtlebot3-burger"], gui=True)
+
+
+# ---------------------------------------------------------------- GUI (needs an X display)
+_GUI_RUN = r"""
+import json
+import numpy as np, pybullet as p
+from swarm_bullet.robots import ROBOT_PROFILES
+from swarm_bullet.worlds.bullet import BulletWorld
+
+prof = ROBOT_PROFILES["paper-sim"]
+pos = np.array([[0.0, 0.0], [0.8, 0.1], [3.0, 2.0]])
+head = np.array([0.0, 2.0, -1.0])
+cmd = np.array([[1.0, 0.2], [-0.5, 0.3], [0.0, -1.0]])
+out = {}
+for gui in (True, False):
+    with BulletWorld(prof, gui=gui) as w:
+        w.reset(pos, head)
+        if gui:
+            cam = p.getDebugVisualizerCamera(physicsClientId=w.client)
+            out["camera"] = {"pitch": cam[9], "distance": cam[10], "target": list(cam[11])}
+            out["method"] = p.getConnectionInfo(w.client)["connectionMethod"]
+        events = []
+        for _ in range(8):
+            w.step(cmd)
+            events += [[c.t, c.i, c.j] for c in w.contacts()]
+        out["gui" if gui else "direct"] = [w.positions.tolist(), w.headings.tolist(), events]
+print("RESULT " + json.dumps(out))
+"""
+
+
+@contextmanager
+def _x_display():
+    """An X display for a subprocess: our own Xvfb if it is installed, else $DISPLAY."""
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the GUI test runs on Linux only")
+    why = "Xvfb is not installed (Debian: apt-get install xvfb)"
+    xvfb = shutil.which("Xvfb")
+    if xvfb:
+        read_fd, write_fd = os.pipe()
+        proc = subprocess.Popen(
+            [xvfb, "-displayfd", str(write_fd), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+            pass_fds=(write_fd,), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        os.close(write_fd)
+        number = b""
+        try:
+            while not number.endswith(b"\n") and select.select([read_fd], [], [], 20.0)[0]:
+                chunk = os.read(read_fd, 16)      # Xvfb writes its display number once ready
+                if not chunk:
+                    break
+                number += chunk
+        finally:
+            os.close(read_fd)
+        if number.strip().isdigit():
+            try:
+                yield ":" + number.strip().decode()
+            finally:
+                proc.terminate()
+                try:
+                    proc.wait(10)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+            return
+        proc.kill()
+        err = proc.communicate()[1].decode(errors="replace").strip().splitlines()
+        why = f"Xvfb did not start ({err[-1] if err else 'no display number'})"
+    if os.environ.get("DISPLAY"):
+        yield os.environ["DISPLAY"]
+        return
+    pytest.skip(f"no X display: DISPLAY is not set and {why}")
+
+
+def test_gui_world_runs_and_matches_headless():
+    """The GUI path (p.GUI): no crash, the camera looks down on the robots, the same poses and
+    contacts as a DIRECT world."""
+    with _x_display() as display:
+        env = dict(os.environ, DISPLAY=display)
+        run = subprocess.run([sys.executable, "-c", _GUI_RUN], env=env, capture_output=True,
+                             text=True, timeout=300)
+    lines = [ln for ln in run.stdout.splitlines() if ln.startswith("RESULT ")]
+    assert run.returncode == 0 and lines, (display, run.returncode, run.stdout[-2000:], run.stderr[-2000:])
+    out = json.loads(lines[-1][len("RESULT "):])
+    assert out["method"] == p.GUI
+    assert out["gui"] == out["direct"]                     # positions, headings, contacts
+    cam = out["camera"]
+    assert cam["pitch"] == pytest.approx(-89.0, abs=0.5)
+    np.testing.assert_allclose(cam["target"][:2], [1.5, 1.0], atol=1e-3)   # the box's centre
+    assert 1.0 < cam["distance"] < 5.0                    # the 3.6 m x 2.6 m box, not the default

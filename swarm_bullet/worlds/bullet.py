@@ -105,6 +105,40 @@ except OSError:  # pragma: no cover
     _libc = None
 
 
+@contextmanager
+def _open_display():
+    """Hold a connection to the X display while pybullet's GUI connects (Linux).
+
+    Raises InputError unless the display can be opened: pybullet's GUI would end the whole
+    process ("cannot connect to X server") instead of raising. The connection stays open until
+    the GUI has its own: an X server with no clients left resets, and refuses connections for a
+    moment while it does (Xvfb, as started by xvfb-run, does).
+    """
+    if not sys.platform.startswith("linux"):
+        yield
+        return
+    display = os.environ.get("DISPLAY")
+    if not display:
+        raise InputError("gui=True needs a display (DISPLAY is not set); run headless, or under "
+                         "Xvfb: xvfb-run -a swarm-bullet ... --gui")
+    import ctypes.util
+
+    name = ctypes.util.find_library("X11")
+    if name is None:
+        raise InputError("gui=True needs libX11 (not found); run headless")
+    x11 = ctypes.CDLL(name)
+    x11.XOpenDisplay.restype = ctypes.c_void_p
+    x11.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    handle = x11.XOpenDisplay(display.encode())
+    if not handle:
+        raise InputError(f"gui=True: cannot open the X display {display!r}; run headless")
+    try:
+        yield
+    finally:
+        x11.XCloseDisplay(handle)
+
+
 @dataclass(frozen=True)
 class BulletSettings:
     """Engine and contact settings (the defaults are the measured, tuned ones)."""
@@ -239,10 +273,13 @@ class BulletWorld:
         if not os.path.isfile(self._urdf):
             raise InputError(f"robot profile {profile.name!r}: URDF {self._urdf} not found")
 
+        self.gui = bool(gui)
         if gui:
-            if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
-                raise InputError("gui=True needs a display (DISPLAY is not set); run headless")
-            self.client = p.connect(p.GUI)
+            with _open_display(), _quiet_stdout():   # the GUI prints its OpenGL set-up
+                self.client = p.connect(p.GUI)
+            if self.client >= 0:
+                # a clean view: no side panels; the camera is framed on the robots at reset
+                p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=self.client)
         else:
             with _quiet_stdout():      # connect() prints pybullet's build time to stdout
                 self.client = p.connect(p.DIRECT)
@@ -360,6 +397,8 @@ class BulletWorld:
         n = pos.shape[0]
         quats = _yaw_quaternions(head)
         bodies = np.empty(n, dtype=int)
+        if self.gui:   # no drawing while loading (much faster with many robots)
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=cid)
         with _quiet_stdout():
             for k in range(n):
                 bodies[k] = self._load_robot(pos[k, 0], pos[k, 1], quats[k])
@@ -397,6 +436,30 @@ class BulletWorld:
         self._contacts = []
         self._sent = (np.zeros(n), np.zeros(n))   # reset() set every wheel target to 0
         self._read_poses()
+        if self.gui:
+            self._frame_camera(pos)
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=cid)
+
+    def _frame_camera(self, pos: np.ndarray) -> None:
+        """GUI: look straight down on the box around ``pos`` (plus a margin), all of it in view."""
+        if len(pos):
+            lo, hi = pos.min(axis=0), pos.max(axis=0)
+        else:
+            lo = hi = np.zeros(2)
+        centre = 0.5 * (lo + hi)
+        margin = 2.0 * self.profile.r_body
+        half_x, half_y = 0.5 * (hi - lo) + margin
+        # the window's projection: proj[0] = 1 / tan(half horizontal fov), proj[5] = vertical
+        cam = p.getDebugVisualizerCamera(physicsClientId=self.client)
+        proj = cam[3] if len(cam) > 3 and len(cam[3]) == 16 else None
+        tx, ty = (1.0 / proj[0], 1.0 / proj[5]) if proj and proj[0] > 0 and proj[5] > 0 else \
+            (math.tan(math.radians(30.0)),) * 2
+        # 15% more: the robots' tops are nearer the camera than the ground it aims at
+        distance = 1.15 * max(half_x / tx, half_y / ty, 8.0 * self.profile.r_body)
+        p.resetDebugVisualizerCamera(cameraDistance=float(distance), cameraYaw=0.0,
+                                     cameraPitch=-89.0,
+                                     cameraTargetPosition=(float(centre[0]), float(centre[1]), 0.0),
+                                     physicsClientId=self.client)
 
     # ------------------------------------------------------------------ stepping
     def step(self, velocities: np.ndarray) -> None:
@@ -693,7 +756,8 @@ class BulletWorld:
         if not self._closed:
             self._closed = True
             try:
-                p.disconnect(physicsClientId=self.client)
+                with _quiet_stdout():   # the GUI prints its shutdown to stdout
+                    p.disconnect(physicsClientId=self.client)
             except p.error:
                 pass
 
