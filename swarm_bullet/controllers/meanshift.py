@@ -78,6 +78,10 @@ class MeanShiftParams:
                                           # "stamped" = each report carries the time it was seen; adopt the freshest,
                                           # drop it after vacancy_ttl s or when the vacancy is in one's own range
     vacancy_ttl: float = 3.0              # s, age after which a relayed vacancy report is discarded ("stamped")
+    vacancy_drop_in_range: bool = False   # "stamped": a robot with no free target drops a report of a vacancy inside
+                                          # its own range (it sees it as taken). Off: 5-10 % slower clean runs when on
+                                          # (the robots that drop it idle), no measurable gain under failures
+                                          # (docs/controller.md, "dna at n = 50")
     target_margin: float = 0.0            # m; Q_i = targets within r_s - target_margin, so every robot within delta_1
                                           # of a target in Q_i is in N_i (else a target at 1.68 m whose occupant sits
                                           # at 1.72 m looks free); 0 = the paper's Q_i
@@ -415,9 +419,10 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         valid = has_relay & (relay_hop < n) & np.isfinite(at_x)
         if p.vacancy_relay == "stamped":
             valid &= stamp_prev[r] >= t_now - p.vacancy_ttl - 1e-9
-            # a robot that sees no free target discards a report of a vacancy within its own range Q_i
-            seen = np.hypot(at_x - x, at_y - y) <= p.r_s - p.target_margin  # nan: False
-            valid &= ~seen
+            if p.vacancy_drop_in_range:
+                # a robot that sees no free target discards a report of a vacancy within its own range Q_i
+                seen = np.hypot(at_x - x, at_y - y) <= p.r_s - p.target_margin  # nan: False
+                valid &= ~seen
         vacancy_hop = np.where(sees_vacancy, 0, np.where(valid, np.minimum(relay_hop + 1, n), n)).astype(np.int64)
         vacancy_at = np.where(sees_vacancy[:, None], own_vacancy, np.where(valid[:, None], at_prev[r], np.nan))
         vacancy_stamp = np.where(sees_vacancy, t_now, np.where(valid, stamp_prev[r], -np.inf))
