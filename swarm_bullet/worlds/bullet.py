@@ -58,8 +58,47 @@ from dataclasses import dataclass
 from itertools import chain
 
 import numpy as np
-import pybullet as p
 from scipy.spatial import cKDTree
+
+try:
+    _libc = ctypes.CDLL(None)
+except OSError:  # pragma: no cover
+    _libc = None
+
+
+@contextmanager
+def _quiet_fd(fd: int):
+    """Silence C-level output on file descriptor `fd` (1: stdout, 2: stderr) for the block."""
+    stream = sys.stdout if fd == 1 else sys.stderr
+    try:
+        stream.flush()
+    except Exception:
+        pass
+    try:
+        saved = os.dup(fd)
+    except OSError:
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    try:
+        yield
+    finally:
+        if _libc is not None:
+            _libc.fflush(None)
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _quiet_stdout():
+    """Silence C-level stdout (pybullet prints a trace for every URDF_MERGE_FIXED_LINKS load)."""
+    return _quiet_fd(1)
+
+
+# pybullet writes "pybullet build time: ..." to stderr when it is imported: noise in every run's output
+with _quiet_fd(2):
+    import pybullet as p  # noqa: E402
 
 from ..data import data_dir
 from ..errors import InputError
@@ -75,34 +114,6 @@ _POLLING = ("physics", "physics-global", "control")
 _chain = chain.from_iterable
 
 
-@contextmanager
-def _quiet_stdout():
-    """Silence C-level stdout (pybullet prints a trace for every URDF_MERGE_FIXED_LINKS load)."""
-    try:
-        sys.stdout.flush()
-    except Exception:
-        pass
-    try:
-        saved = os.dup(1)
-    except OSError:
-        yield
-        return
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    try:
-        yield
-    finally:
-        if _libc is not None:
-            _libc.fflush(None)
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
-
-
-try:
-    _libc = ctypes.CDLL(None)
-except OSError:  # pragma: no cover
-    _libc = None
 
 
 @contextmanager
