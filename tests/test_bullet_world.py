@@ -326,7 +326,7 @@ def test_gui_without_display_is_a_clear_error(monkeypatch):
 
 # ---------------------------------------------------------------- GUI (needs an X display)
 _GUI_RUN = r"""
-import json
+import json, time
 import numpy as np, pybullet as p
 from swarm_bullet.robots import ROBOT_PROFILES
 from swarm_bullet.worlds.bullet import BulletWorld
@@ -340,7 +340,12 @@ for gui in (True, False):
     with BulletWorld(prof, gui=gui) as w:
         w.reset(pos, head)
         if gui:
-            cam = p.getDebugVisualizerCamera(physicsClientId=w.client)
+            # the GUI thread applies resetDebugVisualizerCamera asynchronously: give it up to 5 s
+            for _ in range(250):
+                cam = p.getDebugVisualizerCamera(physicsClientId=w.client)
+                if abs(cam[9] + 89.0) < 0.5:
+                    break
+                time.sleep(0.02)
             out["camera"] = {"pitch": cam[9], "distance": cam[10], "target": list(cam[11])}
             out["method"] = p.getConnectionInfo(w.client)["connectionMethod"]
         events = []
