@@ -258,7 +258,7 @@ def hop_gradient(P: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
     n = len(P)
     if h_min is None:
         h_min = group_min(h_prev[nj].astype(float), ni, n, empty=np.inf)
-    on_min = h_prev[nj] == h_min[ni]
+    on_min = np.flatnonzero(h_prev[nj] == h_min[ni])
     i, j, inv = ni[on_min], nj[on_min], 1.0 / np.maximum(nd[on_min], 1e-12)
     x, y = P[:, 0], P[:, 1]
     total = np.stack([np.bincount(i, weights=(x[i] - x[j]) * inv, minlength=n),
@@ -514,17 +514,11 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
         if with_occupancy:
             occupied[order] = np.bincount(a, weights=near, minlength=e_count) > 0
     else:
-        # per-entry sums over its segment (np.add.reduceat needs the empty segments left out)
-        has = count > 0
-        dens_s = np.zeros(e_count)
-        if has.any():
-            dens_s[has] = np.add.reduceat(weights, offsets[has])
-        density[order] = dens_s
+        # per-entry sums over its segment (bincount over the segment labels: faster than np.add.reduceat)
+        segment = np.repeat(index, count)
+        density[order] = np.bincount(segment, weights=weights, minlength=e_count)
         if with_occupancy:
-            occ_s = np.zeros(e_count, bool)
-            if has.any():
-                occ_s[has] = np.logical_or.reduceat(near, offsets[has])
-            occupied[order] = occ_s
+            occupied[order] = np.bincount(segment, weights=near, minlength=e_count) > 0
     if p.self_in_neighbourhood:
         density = density + p.kappa_1 * influence(td, p.sigma, p.r_s)
         if with_occupancy:

@@ -39,6 +39,7 @@ def avoidance_velocity(positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd
     close = nd <= r_avoid
     if include is not None:
         close &= include
+    close = np.flatnonzero(close)
     i, j, d = ni[close], nj[close], nd[close]
     gain = kappa_c * (r_avoid - d) / np.maximum(d, 1e-12)
     x, y = positions[:, 0], positions[:, 1]
