@@ -231,19 +231,14 @@ def first_where(robot: np.ndarray, mask: np.ndarray) -> np.ndarray:
 def best_per_robot(robot: np.ndarray, n: int, *keys: np.ndarray) -> np.ndarray:
     """Per robot, the index of the entry that is smallest in `keys` (most significant first; ties go to the
     lowest entry index); -1 for a robot with no entry. Group minima instead of a sort."""
-    alive = None                                                            # every entry, before the first key
+    alive = np.arange(len(robot))                                           # entries still in the running
     for key in keys:
         best = np.full(n, np.inf)
-        if alive is None:
-            np.minimum.at(best, robot, key)
-            alive = key == best[robot]
-        else:
-            np.minimum.at(best, robot[alive], key[alive])
-            alive &= key == best[robot]
-    if alive is None:
-        alive = np.ones(len(robot), bool)
+        group, value = robot[alive], key[alive]
+        np.minimum.at(best, group, value)
+        alive = alive[value == best[group]]
     chosen = np.full(n, len(robot), dtype=np.int64)
-    np.minimum.at(chosen, robot[alive], np.flatnonzero(alive))
+    np.minimum.at(chosen, robot[alive], alive)
     return np.where(chosen < len(robot), chosen, -1)
 
 
@@ -358,8 +353,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     num = np.stack([np.bincount(ri, weights=w * ox, minlength=n),
                     np.bincount(ri, weights=w * oy, minlength=n)], axis=1)
     positive = wsum > 0
-    mean_shift = np.zeros((n, 2))
-    mean_shift[positive] = p.kappa_rho * num[positive] / wsum[positive, None]   # 0 when every weight is 0
+    # 0 when every weight is 0 (then num is 0 too)
+    mean_shift = p.kappa_rho * num / np.where(positive, wsum, 1.0)[:, None]
 
     # --- capture (improved): a robot within delta_1 of a target that no nearer neighbour holds treats it
     # as its own (the paper's "approximately occupied" radius) and settles on it: no parking between
