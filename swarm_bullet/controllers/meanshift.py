@@ -196,17 +196,10 @@ def influence(d: np.ndarray, sigma: float, r_s: float) -> np.ndarray:
     return np.where(d <= r_s, np.exp(-(d * d) / (2.0 * sigma * sigma)), 0.0)
 
 
-def first_per_robot(robot: np.ndarray, *keys: np.ndarray) -> np.ndarray:
-    """Index of each robot's best entry: entries grouped by `robot`, ordered by `keys` (np.lexsort order:
-    the last key is the most significant), the first of each group."""
-    order = np.lexsort(keys + (robot,))
-    return order[np.r_[True, robot[order][1:] != robot[order][:-1]]]
-
-
-def sorted_by_group(group: np.ndarray, dist: np.ndarray, r_s: float) -> np.ndarray:
-    """Order of entries sorted by (group, dist) for distances in [0, r_s]: one argsort of a combined key
-    (np.lexsort is ~6x slower). Distances closer than ~1e-12 m may come in either order (deterministically)."""
-    return np.argsort(group * (2.0 * r_s + 1.0) + dist)
+def group_key(group: np.ndarray, dist: np.ndarray, r_s: float) -> np.ndarray:
+    """One float per entry that sorts by (group, dist) for distances in [0, r_s]: one argsort of it
+    replaces np.lexsort (~6x slower). Distances closer than ~1e-12 m compare equal (a tie)."""
+    return group * (2.0 * r_s + 1.0) + dist
 
 
 def run_starts(values: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -276,7 +269,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     ni, nj, nd = neighbour_pairs(P, p.r_s, robot_tree)
     # --- targets Q_i within r_s of robot i, and every robot-target distance within r_s ---
     rt = robot_tree.sparse_distance_matrix(state.target_tree, p.r_s, output_type="ndarray")
-    by_robot = sorted_by_group(rt["i"], rt["v"], p.r_s)                    # sorted by (robot, distance)
+    by_robot = np.argsort(group_key(rt["i"], rt["v"], p.r_s))              # sorted by (robot, distance)
     ri, tk, td = rt["i"][by_robot], rt["j"][by_robot], rt["v"][by_robot]
 
     # --- local density (4)-(5) and the occupancy test of (6), from (i, j, k) triples ---
@@ -476,7 +469,7 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
         return np.zeros(0), (np.zeros(0, bool) if with_occupancy else None)
     # work on the entries sorted by (target, distance): within a target's group, the entries before
     # entry a are the robots at most as far from q_k as robot a
-    key = tk * (2.0 * p.r_s + 1.0) + td
+    key = group_key(tk, td, p.r_s)
     order = np.argsort(key)
     key_s, ri_s, td_s, tk_s = key[order], ri[order], td[order], tk[order]
     index = np.arange(e_count)
@@ -485,35 +478,23 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
         # strictly nearer robots only: those before the first entry at the same distance (a tie: neither counts)
         count = run_starts(key_s, index) - group_start
     else:
-        count = np.arange(e_count) - group_start                            # every earlier entry; mirrored below
+        count = index - group_start                                         # every earlier entry; mirrored below
     # entry e is paired with count[e] candidates j: the entries group_start[e] .. group_start[e] + count[e] - 1,
-    # laid out in one flat array, entry after entry (segment e starts at offsets[e])
-    offsets = np.cumsum(count) - count
-    b = np.arange(int(count.sum())) + np.repeat(group_start - offsets, count)
-    ex, ey = P[:, 0][ri_s], P[:, 1][ri_s]
+    # laid out in one flat array, entry after entry
+    a = np.repeat(index, count)                                             # entry a, once per candidate j ...
+    b = np.arange(len(a)) + np.repeat(group_start - (np.cumsum(count) - count), count)   # ... and j's entry
     if p.density_rule == "all":                                             # mirrored: every other entry
-        a = np.repeat(index, count)
         a, b = np.concatenate((a, b)), np.concatenate((b, a))
-        ex_a, ey_a = ex[a], ey[a]
-    else:
-        a = None
-        ex_a, ey_a = np.repeat(ex, count), np.repeat(ey, count)
-    dx, dy = ex_a - ex[b], ey_a - ey[b]
+    ex, ey = P[:, 0][ri_s], P[:, 1][ri_s]
+    dx, dy = ex[a] - ex[b], ey[a] - ey[b]
     keep = dx * dx + dy * dy <= p.r_s * p.r_s                               # j in N_i
     g = p.kappa_1 * influence(td_s, p.sigma, p.r_s)                         # kappa_1 g(||p_j - q_k||) per entry
-    weights = g[b] * keep
-    near = (td_s[b] <= p.delta_1) & keep if with_occupancy else None        # j within delta_1 of q_k
-    density, occupied = np.empty(e_count), (np.zeros(e_count, bool) if with_occupancy else None)
-    if a is not None:
-        density[order] = np.bincount(a, weights=weights, minlength=e_count)
-        if with_occupancy:
-            occupied[order] = np.bincount(a, weights=near, minlength=e_count) > 0
-    else:
-        # per-entry sums over its segment (bincount over the segment labels: faster than np.add.reduceat)
-        segment = np.repeat(index, count)
-        density[order] = np.bincount(segment, weights=weights, minlength=e_count)
-        if with_occupancy:
-            occupied[order] = np.bincount(segment, weights=near, minlength=e_count) > 0
+    density = np.empty(e_count)
+    density[order] = np.bincount(a, weights=g[b] * keep, minlength=e_count)
+    occupied = None
+    if with_occupancy:                                                      # some j within delta_1 of q_k
+        occupied = np.empty(e_count, bool)
+        occupied[order] = np.bincount(a, weights=(td_s[b] <= p.delta_1) & keep, minlength=e_count) > 0
     if p.self_in_neighbourhood:
         density = density + p.kappa_1 * influence(td, p.sigma, p.r_s)
         if with_occupancy:
