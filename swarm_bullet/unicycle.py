@@ -98,13 +98,6 @@ class UnicycleParams:
         )
 
 
-def heading_vectors(headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """h = (cos theta, sin theta) and h_perp = (-sin theta, cos theta), each (n, 2)."""
-    theta = np.asarray(headings, dtype=float)
-    c, s = np.cos(theta), np.sin(theta)
-    return np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)
-
-
 def unicycle_commands(
     velocities: np.ndarray, headings: np.ndarray, k_omega: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -220,8 +213,8 @@ def limit_closing(
     px, py = positions[:, 0], positions[:, 1]
     ox, oy = px[j] - px[i], py[j] - py[i]
     d = np.sqrt(ox * ox + oy * oy)
-    inv = np.maximum(d, 1e-12)
-    ux, uy = ox / inv, oy / inv
+    d_safe = np.maximum(d, 1e-12)
+    ux, uy = ox / d_safe, oy / d_safe
     # heading sweep over the period: [lo, lo + width]; direction of travel is theta (+ pi reversing)
     theta = np.asarray(headings, dtype=float)
     turn_lo = np.minimum(omega, 0.0)

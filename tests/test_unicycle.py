@@ -11,21 +11,11 @@ from swarm_bullet.unicycle import (
     UnicycleParams,
     body_speeds,
     default_k_omega,
-    heading_vectors,
     saturate,
     transform,
     unicycle_commands,
     wheel_speeds,
 )
-
-
-def test_heading_vectors_are_orthonormal_and_left_handed():
-    theta = np.linspace(-4, 4, 17)
-    h, hp = heading_vectors(theta)
-    np.testing.assert_allclose(np.linalg.norm(h, axis=1), 1.0)
-    np.testing.assert_allclose(np.einsum("ij,ij->i", h, hp), 0.0, atol=1e-15)
-    # h_perp is h turned +90 degrees (counter-clockwise): cross(h, h_perp) = +1
-    np.testing.assert_allclose(h[:, 0] * hp[:, 1] - h[:, 1] * hp[:, 0], 1.0)
 
 
 def test_commands_match_projection_formulas():
