@@ -37,7 +37,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import InputError
 from .base import ControllerSpec, Sensed, make_params_for
-from .safety import avoidance_velocity, bound_velocity, group_min, neighbour_pairs
+from .safety import as_complex, avoidance_velocity, bound_velocity, group_min, neighbour_pairs
 
 VARIANTS = ("literal", "improved")
 
@@ -236,23 +236,30 @@ def best_per_robot(robot: np.ndarray, n: int, *keys: np.ndarray) -> np.ndarray:
 
 
 def hop_gradient(P: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
-                 h_prev: np.ndarray, h_self: np.ndarray, h_min: np.ndarray | None = None) -> np.ndarray:
+                 h_prev: np.ndarray, h_self: np.ndarray, h_min: np.ndarray | None = None,
+                 offsets: np.ndarray | None = None) -> np.ndarray:
     """Eq. (8): (h_i - h_i^min) * sum over j in N_i^h of (p_i - p_j) / ||p_i - p_j||.
 
     h_prev: the hop counts the neighbours broadcast last cycle; h_self: the h_i used in (8);
-    h_min: min over j in N_i of h_prev[j] (computed here when not given).
+    h_min: min over j in N_i of h_prev[j] (computed here when not given); offsets: p_i - p_j per
+    pair as complex numbers (safety.neighbour_pairs(..., offsets=True); computed here when not given).
     Points away from the neighbours with the smallest hop count (i.e. away from blocked robots).
     """
     n = len(P)
     if h_min is None:
         h_min = group_min(h_prev[nj].astype(float), ni, n, empty=np.inf)
     on_min = np.flatnonzero(h_prev[nj] == h_min[ni])
-    i, j, inv = ni[on_min], nj[on_min], 1.0 / np.maximum(nd[on_min], 1e-12)
-    x, y = P[:, 0], P[:, 1]
-    total = np.stack([np.bincount(i, weights=(x[i] - x[j]) * inv, minlength=n),
-                      np.bincount(i, weights=(y[i] - y[j]) * inv, minlength=n)], axis=1)
+    i, inv = ni[on_min], 1.0 / np.maximum(nd[on_min], 1e-12)
+    if offsets is None:
+        z = as_complex(P)
+        o = z[i] - z[nj[on_min]]
+    else:
+        o = offsets[on_min]
     factor = np.where(np.isfinite(h_min), h_self - h_min, 0.0)
-    return factor[:, None] * total
+    out = np.empty((n, 2))
+    out[:, 0] = factor * np.bincount(i, weights=o.real * inv, minlength=n)
+    out[:, 1] = factor * np.bincount(i, weights=o.imag * inv, minlength=n)
+    return out
 
 
 def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
@@ -266,7 +273,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 
     # --- neighbours N_i (self excluded here; added back where the literal reading holds i) ---
     robot_tree = cKDTree(P)
-    ni, nj, nd = neighbour_pairs(P, p.r_s, robot_tree)
+    ni, nj, nd, offsets = neighbour_pairs(P, p.r_s, robot_tree, offsets=True)
     # --- targets Q_i within r_s of robot i, and every robot-target distance within r_s ---
     rt = robot_tree.sparse_distance_matrix(state.target_tree, p.r_s, output_type="ndarray")
     by_robot = np.argsort(group_key(rt["i"], rt["v"], p.r_s))              # sorted by (robot, distance)
@@ -326,13 +333,13 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     if p.blocked_rule == "occupied":
         h_new = np.where(blocked, 0, h_common)
         h_self = h_new if p.gradient_hop == "updated" else h_prev
-        grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min)
+        grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min, offsets)
         w, gnorm, cos = improved_weights(grad, blocked)
     else:
         # "no-weight": blocked iff every psi(rho*/rho_0) is zero. The gradient needs h_i first, so the
         # robot evaluates its weights with last cycle's role, then settles its role for this cycle.
         h_self = h_prev if p.gradient_hop == "broadcast" else h_common
-        grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min)
+        grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min, offsets)
         w, gnorm, cos = improved_weights(grad, None)
         blocked = has_targets & (np.bincount(ri, weights=w_local, minlength=n) == 0)
         w = np.where(blocked[ri], w_local, w)
@@ -442,11 +449,11 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 
     # --- collision avoidance (16): j in N_i with d_ij <= r_avoid (never i itself) ---
     include = ~(capturing[ni] & ~capturing[nj]) if p.capture_priority else None   # capturers ignore non-capturers
-    avoidance = avoidance_velocity(P, ni, nj, nd, p.r_avoid, p.kappa_c, include)
+    avoidance = avoidance_velocity(P, ni, nj, nd, p.r_avoid, p.kappa_c, include, offsets)
 
     v = guidance + mean_shift + avoidance + escape                          # eq. (11)
     v = bound_velocity(v, P, ni, nj, nd, sensed.dt, p.r_body, p.v_max, rule=p.speed_bound, margin=p.bound_margin,
-                       clearance=p.bound_clearance)
+                       clearance=p.bound_clearance, offsets=offsets)
     v[~active] = 0.0
     return v, replace(state, hop_count=h_new, vacancy_hop=vacancy_hop, vacancy_at=vacancy_at,
                       vacancy_stamp=vacancy_stamp, escaping=escaping, capturing=capturing)

@@ -2,6 +2,10 @@
 
 The paper's law and the baselines all move with the same avoidance and the same bound, so that a
 comparison measures how targets are chosen, not how robots dodge each other.
+
+Pair geometry can be passed around as `offsets`: one complex number per pair, p_i - p_j written
+x + iy (`as_complex`), so one gather moves both coordinates; the arithmetic on its .real and .imag
+parts is the same as on separate x and y arrays.
 """
 
 from __future__ import annotations
@@ -12,15 +16,28 @@ from scipy.spatial import cKDTree
 BOUNDS = ("paper", "pairwise")
 
 
-def neighbour_pairs(positions: np.ndarray, r_s: float, tree: cKDTree | None = None
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Directed pairs (i, j), i != j, with ||p_i - p_j|| <= r_s, and their distances (`tree`: a cKDTree of positions)."""
+def as_complex(positions: np.ndarray) -> np.ndarray:
+    """(n, 2) points as n complex numbers x + iy (a view when `positions` is a C-contiguous float array)."""
+    return np.ascontiguousarray(positions, dtype=float).view(complex).reshape(-1)
+
+
+def neighbour_pairs(positions: np.ndarray, r_s: float, tree: cKDTree | None = None, offsets: bool = False
+                    ) -> tuple[np.ndarray, ...]:
+    """Directed pairs (i, j), i != j, with ||p_i - p_j|| <= r_s, and their distances (`tree`: a cKDTree of positions).
+
+    With `offsets`, a fourth array: p_i - p_j per pair as a complex number (see the module docstring).
+    Each unordered pair is measured once; its reverse is the negated offset and the same distance.
+    """
     pairs = (cKDTree(positions) if tree is None else tree).query_pairs(r_s, output_type="ndarray")
-    i = np.concatenate([pairs[:, 0], pairs[:, 1]])
-    j = np.concatenate([pairs[:, 1], pairs[:, 0]])
-    x, y = positions[:, 0], positions[:, 1]
-    dx, dy = x[i] - x[j], y[i] - y[j]
-    return i, j, np.sqrt(dx * dx + dy * dy)
+    a, b = pairs[:, 0], pairs[:, 1]
+    z = as_complex(positions)
+    half = z[a] - z[b]
+    dx, dy = half.real, half.imag
+    d = np.sqrt(dx * dx + dy * dy)
+    i, j, d = np.concatenate((a, b)), np.concatenate((b, a)), np.concatenate((d, d))
+    if offsets:
+        return i, j, d, np.concatenate((half, -half))
+    return i, j, d
 
 
 def group_min(values: np.ndarray, groups: np.ndarray, n: int, empty: float) -> np.ndarray:
@@ -30,27 +47,40 @@ def group_min(values: np.ndarray, groups: np.ndarray, n: int, empty: float) -> n
     return out
 
 
+def _columns(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Two length-n arrays as an (n, 2) array (np.stack(..., axis=1) with less overhead)."""
+    out = np.empty((len(x), 2))
+    out[:, 0], out[:, 1] = x, y
+    return out
+
+
 def avoidance_velocity(positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
-                       r_avoid: float, kappa_c: float, include: np.ndarray | None = None) -> np.ndarray:
+                       r_avoid: float, kappa_c: float, include: np.ndarray | None = None,
+                       offsets: np.ndarray | None = None) -> np.ndarray:
     """Eq. (16): kappa_c * sum over neighbours j with d_ij <= r_avoid of (r_avoid - d_ij) / d_ij (p_i - p_j).
 
-    `include` (one bool per pair) leaves pairs out of the sum (meanshift's capture_priority).
+    `include` (one bool per pair) leaves pairs out of the sum (meanshift's capture_priority);
+    `offsets`: p_i - p_j per pair (neighbour_pairs(..., offsets=True)), else computed from `positions`.
     """
     close = nd <= r_avoid
     if include is not None:
         close &= include
     close = np.flatnonzero(close)
-    i, j, d = ni[close], nj[close], nd[close]
+    i, d = ni[close], nd[close]
+    if offsets is None:
+        z = as_complex(positions)
+        o = z[i] - z[nj[close]]
+    else:
+        o = offsets[close]
     gain = kappa_c * (r_avoid - d) / np.maximum(d, 1e-12)
-    x, y = positions[:, 0], positions[:, 1]
     n = len(positions)
-    return np.stack([np.bincount(i, weights=gain * (x[i] - x[j]), minlength=n),
-                     np.bincount(i, weights=gain * (y[i] - y[j]), minlength=n)], axis=1)
+    return _columns(np.bincount(i, weights=gain * o.real, minlength=n),
+                    np.bincount(i, weights=gain * o.imag, minlength=n))
 
 
 def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
                    dt: float, r_body: float, v_max: float, rule: str = "pairwise",
-                   margin: float = 0.95, clearance: float = 0.0) -> np.ndarray:
+                   margin: float = 0.95, clearance: float = 0.0, offsets: np.ndarray | None = None) -> np.ndarray:
     """The velocity bound: eqs. (17)-(18) (rule "paper") or the per-neighbour closing limit ("pairwise").
 
     "paper": |v_i| <= min(v_max, min_j (d_ij - 2 r_body) / dt).
@@ -58,21 +88,36 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
     step; j does the same, so the pair never overlaps; moving away or sideways is not limited;
     then |v_i| <= v_max (18). `clearance` (m) is taken off the gap ("pairwise" only): bodies stay that
     far apart, which a wheeled robot that creeps while it turns in place needs.
+    `offsets`: p_i - p_j per pair (neighbour_pairs(..., offsets=True)), else computed from `positions`.
     """
     n = len(v)
-    gap = nd - 2.0 * r_body
     if rule == "paper":
-        v_col = group_min(gap / dt, ni, n, empty=np.inf)                       # (17)
+        v_col = group_min((nd - 2.0 * r_body) / dt, ni, n, empty=np.inf)      # (17)
         v_in = np.minimum(v_max, np.maximum(v_col, 0.0))
     else:
-        x, y = positions[:, 0], positions[:, 1]
-        inv = 1.0 / np.maximum(nd, 1e-12)
-        closing = (v[:, 0][ni] * (x[nj] - x[ni]) + v[:, 1][ni] * (y[nj] - y[ni])) * inv   # v_i . (p_j - p_i) / d_ij
-        allowed = margin * np.maximum(gap - clearance, 0.0) / (2.0 * dt)
-        ratio = np.where(closing > allowed, allowed / np.maximum(closing, 1e-12), 1.0)
-        scale = group_min(ratio, ni, n, empty=1.0)
-        v = v * np.minimum(scale, 1.0)[:, None]
-        v_in = np.full(n, v_max)
+        v = np.asarray(v, dtype=float)
+        # a pair can only bind if its allowed closing speed is below |v_i| (closing <= |v_i|): only pairs
+        # nearer than the distance at which the allowed speed reaches the fastest |v_i| (with a margin
+        # for rounding) are evaluated; the others have ratio 1, as a robot with no neighbour
+        fastest = np.hypot(v[:, 0], v[:, 1]).max() * (1.0 + 1e-9) if n else 0.0
+        reach = np.inf if margin <= 0 or dt <= 0 else (2.0 * r_body + clearance + 2.0 * dt * fastest / margin) * (1.0 + 1e-9)
+        reach += 1e-12
+        near = np.flatnonzero(nd < reach)                                     # nan speed: none, as before
+        i, d = ni[near], nd[near]
+        if offsets is None:
+            z = as_complex(positions)
+            o = z[i] - z[nj[near]]
+        else:
+            o = offsets[near]
+        vz = as_complex(v)[i]
+        # v_i . (p_j - p_i) / d_ij
+        closing = -(vz.real * o.real + vz.imag * o.imag) * (1.0 / np.maximum(d, 1e-12))
+        allowed = margin * np.maximum(d - 2.0 * r_body - clearance, 0.0) / (2.0 * dt)
+        bind = np.flatnonzero(closing > allowed)
+        if len(bind):
+            scale = group_min(allowed[bind] / np.maximum(closing[bind], 1e-12), i[bind], n, empty=1.0)
+            v = v * np.minimum(scale, 1.0)[:, None]
+        v_in = v_max
     speed = np.hypot(v[:, 0], v[:, 1])
     factor = np.where(speed > v_in, v_in / np.maximum(speed, 1e-12), 1.0)       # (18)
     return v * factor[:, None]
