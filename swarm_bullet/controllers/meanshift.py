@@ -37,7 +37,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import InputError
 from .base import ControllerSpec, Sensed, make_params_for
-from .safety import as_complex, avoidance_velocity, bound_velocity, group_min, neighbour_pairs
+from .safety import as_complex, avoidance_velocity, columns, bound_velocity, group_min, neighbour_pairs
 
 VARIANTS = ("literal", "improved")
 
@@ -224,12 +224,14 @@ def first_where(robot: np.ndarray, mask: np.ndarray) -> np.ndarray:
 def best_per_robot(robot: np.ndarray, n: int, *keys: np.ndarray) -> np.ndarray:
     """Per robot, the index of the entry that is smallest in `keys` (most significant first; ties go to the
     lowest entry index); -1 for a robot with no entry. Group minima instead of a sort."""
-    alive = np.arange(len(robot))                                           # entries still in the running
+    alive = None                                                            # entries still in the running (None: all)
     for key in keys:
         best = np.full(n, np.inf)
-        group, value = robot[alive], key[alive]
+        group, value = (robot, key) if alive is None else (robot[alive], key[alive])
         np.minimum.at(best, group, value)
-        alive = alive[value == best[group]]
+        alive = np.flatnonzero(value == best[group]) if alive is None else alive[value == best[group]]
+    if alive is None:
+        alive = np.arange(len(robot))
     chosen = np.full(n, len(robot), dtype=np.int64)
     np.minimum.at(chosen, robot[alive], alive)
     return np.where(chosen < len(robot), chosen, -1)
@@ -302,7 +304,9 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         blocked = None                                                      # decided after the weights
 
     x, y = P[:, 0], P[:, 1]
-    ox, oy = Q[:, 0][tk] - x[ri], Q[:, 1][tk] - y[ri]                       # q_k - p_i over the pairs of Q_i
+    z = as_complex(P)
+    oz = as_complex(Q)[tk] - z[ri]                                          # q_k - p_i over the pairs of Q_i
+    ox, oy = oz.real, oz.imag
     w_local = weight(p.omega_1 * density / p.rho_0)                         # psi of the plain density
 
     def improved_weights(grad: np.ndarray, is_blocked: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -311,17 +315,17 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         per pair (the shift below reuses it; 0 where it was not needed).
         phi >= 0, so a pair whose plain psi(omega_1 rho / rho_0) is already 0 has weight 0 whatever phi
         is: the angle is only computed for the others."""
-        gx, gy = grad[:, 0], grad[:, 1]
-        gnorm = np.hypot(gx, gy)
-        gnorm_pair = gnorm[ri]
-        no_phi = gnorm_pair == 0                                            # phi = 0 when grad h_i = 0
+        gnorm = np.hypot(grad[:, 0], grad[:, 1])
+        no_phi = gnorm == 0                                                 # phi = 0 when grad h_i = 0
         if is_blocked is not None:
-            no_phi |= is_blocked[ri]
+            no_phi |= is_blocked
+        no_phi = no_phi[ri]
         w = np.where(no_phi, w_local, 0.0)
         idx = np.flatnonzero((w_local > 0) & ~no_phi)
         r = ri[idx]
+        g, o = as_complex(grad)[r], oz[idx]
         # cos of the angle; a robot exactly on q_k gets cos = 0, phi = 1/2
-        cos_needed = (gx[r] * ox[idx] + gy[r] * oy[idx]) / np.maximum(gnorm_pair[idx] * td[idx], 1e-12)
+        cos_needed = (g.real * o.real + g.imag * o.imag) / np.maximum(gnorm[r] * td[idx], 1e-12)
         phi = np.arccos(np.minimum(np.maximum(cos_needed, -1.0), 1.0)) / np.pi
         w[idx] = weight((p.omega_1 * density[idx] + p.omega_2 * phi) / p.rho_0)
         cos = np.zeros(len(ri))
@@ -347,14 +351,15 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     h_new = np.where(has_targets, h_new, h_prev).astype(np.int64)           # Algorithm 1, line 2
 
     # --- mean-shift velocity (14), optionally with a distance factor in the weights ---
-    if p.distance_bandwidth > 0:
-        w = w * np.exp(-(td * td) / (2.0 * p.distance_bandwidth ** 2))
+    if p.distance_bandwidth > 0:                                            # w >= 0: only w > 0 can change
+        pos = np.flatnonzero(w)
+        tp = td[pos]
+        w[pos] *= np.exp(-(tp * tp) / (2.0 * p.distance_bandwidth ** 2))
     wsum = np.bincount(ri, weights=w, minlength=n)
-    num = np.stack([np.bincount(ri, weights=w * ox, minlength=n),
-                    np.bincount(ri, weights=w * oy, minlength=n)], axis=1)
     positive = wsum > 0
-    # 0 when every weight is 0 (then num is 0 too)
-    mean_shift = p.kappa_rho * num / np.where(positive, wsum, 1.0)[:, None]
+    denom = np.where(positive, wsum, 1.0)                                   # 0 when every weight is 0 (num is 0 too)
+    mean_shift = columns(p.kappa_rho * np.bincount(ri, weights=w * ox, minlength=n) / denom,
+                         p.kappa_rho * np.bincount(ri, weights=w * oy, minlength=n) / denom)
 
     # --- capture (improved): a robot within delta_1 of a target that no nearer neighbour holds treats it
     # as its own (the paper's "approximately occupied" radius) and settles on it: no parking between
@@ -365,14 +370,14 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         own = (td <= radius) & (w_local > 0)
         if own.any():
             first = first_where(ri, own)                                    # the nearest such target
-            mean_shift[ri[first]] = p.kappa_rho * np.stack([ox[first], oy[first]], axis=1)
+            mean_shift[ri[first]] = p.kappa_rho * oz[first].view(float).reshape(-1, 2)
             capturing[ri[first]] = True
         if p.shift_angle > 0 and p.variant == "improved":
-            cand = ((w > 0) & (td > p.delta_1) & capturing[ri] & (h_prev[ri] < n) & (gnorm[ri] > 0)
-                    & (cos >= np.cos(np.radians(p.shift_angle))))
+            shifter = capturing & (h_prev < n) & (gnorm > 0)               # per robot
+            cand = (w > 0) & (td > p.delta_1) & shifter[ri] & (cos >= np.cos(np.radians(p.shift_angle)))
             if cand.any():
                 first = first_where(ri, cand)
-                mean_shift[ri[first]] = p.kappa_rho * np.stack([ox[first], oy[first]], axis=1)
+                mean_shift[ri[first]] = p.kappa_rho * oz[first].view(float).reshape(-1, 2)
                 capturing[ri[first]] = False
 
     # --- guidance velocity (12)-(13): robots that see no target head for the nearest one ---
@@ -492,8 +497,9 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
     b = np.arange(len(a)) + np.repeat(group_start - (np.cumsum(count) - count), count)   # ... and j's entry
     if p.density_rule == "all":                                             # mirrored: every other entry
         a, b = np.concatenate((a, b)), np.concatenate((b, a))
-    ex, ey = P[:, 0][ri_s], P[:, 1][ri_s]
-    dx, dy = ex[a] - ex[b], ey[a] - ey[b]
+    zs = as_complex(P)[ri_s]
+    dz = zs[a] - zs[b]                                                      # p_i - p_j
+    dx, dy = dz.real, dz.imag
     keep = dx * dx + dy * dy <= p.r_s * p.r_s                               # j in N_i
     g = p.kappa_1 * influence(td_s, p.sigma, p.r_s)                         # kappa_1 g(||p_j - q_k||) per entry
     density = np.empty(e_count)

@@ -47,7 +47,7 @@ def group_min(values: np.ndarray, groups: np.ndarray, n: int, empty: float) -> n
     return out
 
 
-def _columns(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+def columns(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Two length-n arrays as an (n, 2) array (np.stack(..., axis=1) with less overhead)."""
     out = np.empty((len(x), 2))
     out[:, 0], out[:, 1] = x, y
@@ -74,7 +74,7 @@ def avoidance_velocity(positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd
         o = offsets[close]
     gain = kappa_c * (r_avoid - d) / np.maximum(d, 1e-12)
     n = len(positions)
-    return _columns(np.bincount(i, weights=gain * o.real, minlength=n),
+    return columns(np.bincount(i, weights=gain * o.real, minlength=n),
                     np.bincount(i, weights=gain * o.imag, minlength=n))
 
 
@@ -100,8 +100,8 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         # nearer than the distance at which the allowed speed reaches the fastest |v_i| (with a margin
         # for rounding) are evaluated; the others have ratio 1, as a robot with no neighbour
         fastest = np.hypot(v[:, 0], v[:, 1]).max() * (1.0 + 1e-9) if n else 0.0
-        reach = np.inf if margin <= 0 or dt <= 0 else (2.0 * r_body + clearance + 2.0 * dt * fastest / margin) * (1.0 + 1e-9)
-        reach += 1e-12
+        reach = (2.0 * r_body + clearance + 2.0 * dt * fastest / margin) * (1.0 + 1e-9) + 1e-12 \
+            if margin > 0 and dt > 0 else np.inf
         near = np.flatnonzero(nd < reach)                                     # nan speed: none, as before
         i, d = ni[near], nd[near]
         if offsets is None:
