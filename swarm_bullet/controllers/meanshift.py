@@ -239,18 +239,21 @@ def best_per_robot(robot: np.ndarray, n: int, *keys: np.ndarray) -> np.ndarray:
 
 def hop_gradient(P: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
                  h_prev: np.ndarray, h_self: np.ndarray, h_min: np.ndarray | None = None,
-                 offsets: np.ndarray | None = None) -> np.ndarray:
+                 offsets: np.ndarray | None = None, h_prev_j: np.ndarray | None = None) -> np.ndarray:
     """Eq. (8): (h_i - h_i^min) * sum over j in N_i^h of (p_i - p_j) / ||p_i - p_j||.
 
     h_prev: the hop counts the neighbours broadcast last cycle; h_self: the h_i used in (8);
     h_min: min over j in N_i of h_prev[j] (computed here when not given); offsets: p_i - p_j per
-    pair as complex numbers (safety.neighbour_pairs(..., offsets=True); computed here when not given).
+    pair as complex numbers (safety.neighbour_pairs(..., offsets=True); computed here when not given);
+    h_prev_j: h_prev[nj] (computed here when not given).
     Points away from the neighbours with the smallest hop count (i.e. away from blocked robots).
     """
     n = len(P)
+    if h_prev_j is None:
+        h_prev_j = h_prev[nj]
     if h_min is None:
-        h_min = group_min(h_prev[nj].astype(float), ni, n, empty=np.inf)
-    on_min = np.flatnonzero(h_prev[nj] == h_min[ni])
+        h_min = group_min(h_prev_j.astype(float), ni, n, empty=np.inf)
+    on_min = np.flatnonzero(h_prev_j == h_min[ni])
     i, inv = ni[on_min], 1.0 / np.maximum(nd[on_min], 1e-12)
     if offsets is None:
         z = as_complex(P)
@@ -290,7 +293,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     has_targets = np.bincount(ri, minlength=n) > 0                          # |Q_i| != 0
     # --- hop counts (7): from the neighbours' broadcasts of the previous cycle ---
     h_prev = state.hop_count
-    h_min = group_min(h_prev[nj].astype(float), ni, n, empty=np.inf)     # min over j in N_i, j != i
+    h_prev_j = h_prev[nj]
+    h_min = group_min(h_prev_j.astype(float), ni, n, empty=np.inf)        # min over j in N_i, j != i
     if p.self_in_neighbourhood:
         h_min_eq7 = np.minimum(h_min, h_prev)
     else:
@@ -337,13 +341,13 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     if p.blocked_rule == "occupied":
         h_new = np.where(blocked, 0, h_common)
         h_self = h_new if p.gradient_hop == "updated" else h_prev
-        grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min, offsets)
+        grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min, offsets, h_prev_j)
         w, gnorm, cos = improved_weights(grad, blocked)
     else:
         # "no-weight": blocked iff every psi(rho*/rho_0) is zero. The gradient needs h_i first, so the
         # robot evaluates its weights with last cycle's role, then settles its role for this cycle.
         h_self = h_prev if p.gradient_hop == "broadcast" else h_common
-        grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min, offsets)
+        grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min, offsets, h_prev_j)
         w, gnorm, cos = improved_weights(grad, None)
         blocked = has_targets & (np.bincount(ri, weights=w_local, minlength=n) == 0)
         w = np.where(blocked[ri], w_local, w)
@@ -396,11 +400,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     if p.vacancy_speed > 0:
         # a robot "sees a vacancy" if a target in range has positive weight and is not the one it is on
         free = (w > 0) & (td > p.delta_1)
-        sees_vacancy = np.zeros(n, bool)
-        own_vacancy = np.full((n, 2), np.nan)
         first = first_where(ri, free)                                       # nearest free target first
-        sees_vacancy[ri[first]] = True
-        own_vacancy[ri[first]] = Q[tk[first]]
+        seer = ri[first]                                                    # the robots that see a vacancy
         hop_prev, at_prev, stamp_prev = state.vacancy_hop, state.vacancy_at, state.vacancy_stamp
         t_now = float(sensed.t)
         ci_, cj_ = ni, nj                                                   # relay candidates (i, j)
@@ -411,11 +412,11 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         hop_then_index = (hop_prev[cj_] * (n + 1) + cj_).astype(float)
         keys = (hop_then_index,) if p.vacancy_relay == "hop" else (-stamp_prev[cj_], hop_then_index)
         relay = best_per_robot(ci_, n, *keys)
-        relay = np.where(relay >= 0, cj_[np.maximum(relay, 0)], -1)
         has_relay = relay >= 0
-        r = np.maximum(relay, 0)
+        r = np.where(has_relay, cj_[np.maximum(relay, 0)], 0)              # the relay j (0: none, masked below)
         relay_hop = np.where(has_relay, hop_prev[r], n)
-        at_x, at_y = at_prev[:, 0][r], at_prev[:, 1][r]
+        at_r = as_complex(at_prev)[r]                                       # its report, x + iy
+        at_x, at_y = at_r.real, at_r.imag
         valid = has_relay & (relay_hop < n) & np.isfinite(at_x)
         if p.vacancy_relay == "stamped":
             valid &= stamp_prev[r] >= t_now - p.vacancy_ttl - 1e-9
@@ -423,31 +424,37 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                 # a robot that sees no free target discards a report of a vacancy within its own range Q_i
                 seen = np.hypot(at_x - x, at_y - y) <= p.r_s - p.target_margin  # nan: False
                 valid &= ~seen
-        vacancy_hop = np.where(sees_vacancy, 0, np.where(valid, np.minimum(relay_hop + 1, n), n)).astype(np.int64)
-        vacancy_at = np.where(sees_vacancy[:, None], own_vacancy, np.where(valid[:, None], at_prev[r], np.nan))
-        vacancy_stamp = np.where(sees_vacancy, t_now, np.where(valid, stamp_prev[r], -np.inf))
+        # a robot that sees a vacancy reports it (hop 0, now); else the relayed report, one hop older; else none
+        vacancy_hop = np.where(valid, np.minimum(relay_hop + 1, n), n).astype(np.int64, copy=False)
+        vacancy_hop[seer] = 0
+        at_z = np.where(valid, at_r, complex(np.nan, np.nan))
+        at_z[seer] = as_complex(Q)[tk[first]]
+        vacancy_at = at_z.view(float).reshape(n, 2)
+        vacancy_stamp = np.where(valid, stamp_prev[r], -np.inf)
+        vacancy_stamp[seer] = t_now
         stuck = (has_targets & ~positive) | (outside if p.vacancy_guidance else False)
-        stuck &= np.isfinite(vacancy_at[:, 0])
+        stuck &= np.isfinite(at_z.real)
         if p.vacancy_queue and len(ni):
             # j (a neighbour) heads for the same vacancy as i per j's last broadcast and is nearer to it
             same = state.escaping[nj] & np.all(np.abs(at_prev[nj] - vacancy_at[ni]) < 1e-9, axis=1)
             ahead = same & (np.linalg.norm(P[nj] - vacancy_at[ni], axis=1) < np.linalg.norm(P[ni] - vacancy_at[ni], axis=1))
             waiting = np.bincount(ni, weights=ahead, minlength=n) > 0
             stuck &= ~waiting
-        to_vacancy = vacancy_at[stuck] - P[stuck]
-        escape[stuck] = p.vacancy_speed * to_vacancy / np.maximum(np.hypot(to_vacancy[:, 0], to_vacancy[:, 1]), 1e-12)[:, None]
+        to_vacancy = at_z[stuck] - z[stuck]
+        escape[stuck] = (p.vacancy_speed * to_vacancy.view(float).reshape(-1, 2)
+                         / np.maximum(np.hypot(to_vacancy.real, to_vacancy.imag), 1e-12)[:, None])
 
     escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
     if p.escape_yields and escaping.any():
-        press = escaping[ni] & state.capturing[nj] & (nd < p.r_avoid)
-        if press.any():
-            pi, pj = ni[press], nj[press]
-            u = (P[pj] - P[pi]) / np.maximum(nd[press], 1e-12)[:, None]
-            into = np.maximum(np.einsum("ij,ij->i", escape[pi], u), 0.0)
-            removed = np.stack([np.bincount(pi, weights=into * u[:, 0], minlength=n),
-                                np.bincount(pi, weights=into * u[:, 1], minlength=n)], axis=1)
+        press = np.flatnonzero(escaping[ni] & state.capturing[nj] & (nd < p.r_avoid))
+        if len(press):
+            pi, o, d = ni[press], offsets[press], np.maximum(nd[press], 1e-12)
+            ux, uy = -o.real / d, -o.imag / d                               # (p_j - p_i) / d_ij
+            e = as_complex(escape)[pi]
+            into = np.maximum(e.real * ux + e.imag * uy, 0.0)
             speed = np.hypot(escape[:, 0], escape[:, 1])
-            escape = escape - removed
+            escape = escape - columns(np.bincount(pi, weights=into * ux, minlength=n),
+                                      np.bincount(pi, weights=into * uy, minlength=n))
             new_speed = np.hypot(escape[:, 0], escape[:, 1])
             escape *= np.where(new_speed > speed, speed / np.maximum(new_speed, 1e-12), 1.0)[:, None]
     guidance[escaping] = 0.0                                                # the report replaces (13)
