@@ -99,10 +99,10 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         # a pair can only bind if its allowed closing speed is below |v_i| (closing <= |v_i|): only pairs
         # nearer than the distance at which the allowed speed reaches the fastest |v_i| (with a margin
         # for rounding) are evaluated; the others have ratio 1, as a robot with no neighbour
-        fastest = np.hypot(v[:, 0], v[:, 1]).max() * (1.0 + 1e-9) if n else 0.0
+        fastest = np.fmax.reduce(np.hypot(v[:, 0], v[:, 1])) * (1.0 + 1e-9) if n else 0.0   # nan: not a speed
         reach = (2.0 * r_body + clearance + 2.0 * dt * fastest / margin) * (1.0 + 1e-9) + 1e-12 \
             if margin > 0 and dt > 0 else np.inf
-        near = np.flatnonzero(nd < reach)                                     # nan speed: none, as before
+        near = np.flatnonzero(nd < reach)
         i, d = ni[near], nd[near]
         if offsets is None:
             z = as_complex(positions)
