@@ -501,7 +501,7 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
     # entry e is paired with count[e] candidates j: the entries group_start[e] .. group_start[e] + count[e] - 1,
     # laid out in one flat array, entry after entry
     a = np.repeat(index, count)                                             # entry a, once per candidate j ...
-    b = np.arange(len(a)) + np.repeat(group_start - (np.cumsum(count) - count), count)   # ... and j's entry
+    b = np.arange(len(a)) + (group_start - (np.cumsum(count) - count))[a]   # ... and j's entry
     if p.density_rule == "all":                                             # mirrored: every other entry
         a, b = np.concatenate((a, b)), np.concatenate((b, a))
     zs = as_complex(P)[ri_s]
