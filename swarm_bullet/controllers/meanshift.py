@@ -213,7 +213,7 @@ def run_starts(values: np.ndarray, index: np.ndarray) -> np.ndarray:
 def first_where(robot: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Index of each robot's first entry with `mask` set, for entries already sorted by robot (and,
     within a robot, by preference: the robot-target table is sorted by distance, so this is the nearest)."""
-    idx = np.flatnonzero(mask)
+    idx = mask.nonzero()[0]
     g = robot[idx]
     starts = np.empty(len(g), bool)
     starts[:1] = True
@@ -229,7 +229,7 @@ def best_per_robot(robot: np.ndarray, n: int, *keys: np.ndarray) -> np.ndarray:
         best = np.full(n, np.inf)
         group, value = (robot, key) if alive is None else (robot[alive], key[alive])
         np.minimum.at(best, group, value)
-        alive = np.flatnonzero(value == best[group]) if alive is None else alive[value == best[group]]
+        alive = (value == best[group]).nonzero()[0] if alive is None else alive[value == best[group]]
     if alive is None:
         alive = np.arange(len(robot))
     chosen = np.full(n, len(robot), dtype=np.int64)
@@ -253,7 +253,7 @@ def hop_gradient(P: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
         h_prev_j = h_prev[nj]
     if h_min is None:
         h_min = group_min(h_prev_j.astype(float), ni, n, empty=np.inf)
-    on_min = np.flatnonzero(h_prev_j == h_min[ni])
+    on_min = (h_prev_j == h_min[ni]).nonzero()[0]
     i, inv = ni[on_min], 1.0 / np.maximum(nd[on_min], 1e-12)
     if offsets is None:
         z = as_complex(P)
@@ -325,7 +325,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
             no_phi |= is_blocked
         no_phi = no_phi[ri]
         w = np.where(no_phi, w_local, 0.0)
-        idx = np.flatnonzero((w_local > 0) & ~no_phi)
+        idx = ((w_local > 0) & ~no_phi).nonzero()[0]
         r = ri[idx]
         g, o = as_complex(grad)[r], oz[idx]
         # cos of the angle; a robot exactly on q_k gets cos = 0, phi = 1/2
@@ -356,7 +356,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 
     # --- mean-shift velocity (14), optionally with a distance factor in the weights ---
     if p.distance_bandwidth > 0:                                            # w >= 0: only w > 0 can change
-        pos = np.flatnonzero(w)
+        pos = w.nonzero()[0]
         tp = td[pos]
         w[pos] *= np.exp(-(tp * tp) / (2.0 * p.distance_bandwidth ** 2))
     wsum = np.bincount(ri, weights=w, minlength=n)
@@ -446,7 +446,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 
     escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
     if p.escape_yields and escaping.any():
-        press = np.flatnonzero(escaping[ni] & state.capturing[nj] & (nd < p.r_avoid))
+        press = (escaping[ni] & state.capturing[nj] & (nd < p.r_avoid)).nonzero()[0]
         if len(press):
             pi, o, d = ni[press], offsets[press], np.maximum(nd[press], 1e-12)
             ux, uy = -o.real / d, -o.imag / d                               # (p_j - p_i) / d_ij

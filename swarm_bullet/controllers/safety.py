@@ -65,7 +65,7 @@ def avoidance_velocity(positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd
     close = nd <= r_avoid
     if include is not None:
         close &= include
-    close = np.flatnonzero(close)
+    close = close.nonzero()[0]
     i, d = ni[close], nd[close]
     if offsets is None:
         z = as_complex(positions)
@@ -102,7 +102,7 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         fastest = np.fmax.reduce(np.hypot(v[:, 0], v[:, 1])) * (1.0 + 1e-9) if n else 0.0   # nan: not a speed
         reach = (2.0 * r_body + clearance + 2.0 * dt * fastest / margin) * (1.0 + 1e-9) + 1e-12 \
             if margin > 0 and dt > 0 else np.inf
-        near = np.flatnonzero(nd < reach)
+        near = (nd < reach).nonzero()[0]
         i, d = ni[near], nd[near]
         if offsets is None:
             z = as_complex(positions)
@@ -113,7 +113,7 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         # v_i . (p_j - p_i) / d_ij
         closing = -(vz.real * o.real + vz.imag * o.imag) * (1.0 / np.maximum(d, 1e-12))
         allowed = margin * np.maximum(d - 2.0 * r_body - clearance, 0.0) / (2.0 * dt)
-        bind = np.flatnonzero(closing > allowed)
+        bind = (closing > allowed).nonzero()[0]
         if len(bind):
             scale = group_min(allowed[bind] / np.maximum(closing[bind], 1e-12), i[bind], n, empty=1.0)
             v = v * np.minimum(scale, 1.0)[:, None]
