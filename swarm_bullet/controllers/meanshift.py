@@ -37,7 +37,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import InputError
 from .base import ControllerSpec, Sensed, make_params_for
-from .safety import as_complex, avoidance_velocity, columns, bound_velocity, group_min, neighbour_pairs
+from .safety import as_complex, avoidance_velocity, bound_velocity, columns, group_min, neighbour_pairs
 
 VARIANTS = ("literal", "improved")
 
@@ -261,10 +261,8 @@ def hop_gradient(P: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
     else:
         o = offsets[on_min]
     factor = np.where(np.isfinite(h_min), h_self - h_min, 0.0)
-    out = np.empty((n, 2))
-    out[:, 0] = factor * np.bincount(i, weights=o.real * inv, minlength=n)
-    out[:, 1] = factor * np.bincount(i, weights=o.imag * inv, minlength=n)
-    return out
+    return columns(factor * np.bincount(i, weights=o.real * inv, minlength=n),
+                   factor * np.bincount(i, weights=o.imag * inv, minlength=n))
 
 
 def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
