@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from swarm_bullet.controllers.safety import bound_velocity, neighbour_pairs
+from swarm_bullet.controllers.safety import bound_velocity
 import pytest
 from scipy.spatial import cKDTree
 

@@ -32,7 +32,6 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy import sparse
 from scipy.spatial import cKDTree
 
 from ..errors import InputError
@@ -271,7 +270,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     p = params.resolved()
     P = np.asarray(sensed.positions, dtype=float)
     Q = np.asarray(sensed.targets, dtype=float)
-    n, m = len(P), len(Q)
+    n = len(P)
     active = np.ones(n, bool) if sensed.active is None else np.asarray(sensed.active, bool)
 
     # --- neighbours N_i (self excluded here; added back where the literal reading holds i) ---

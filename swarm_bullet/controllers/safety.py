@@ -54,6 +54,15 @@ def columns(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
+def _offsets_of(pairs: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.ndarray,
+                offsets: np.ndarray | None) -> np.ndarray:
+    """p_i - p_j (complex) for the selected pair indices: from `offsets` if given, else from `positions`."""
+    if offsets is not None:
+        return offsets[pairs]
+    z = as_complex(positions)
+    return z[ni[pairs]] - z[nj[pairs]]
+
+
 def avoidance_velocity(positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
                        r_avoid: float, kappa_c: float, include: np.ndarray | None = None,
                        offsets: np.ndarray | None = None) -> np.ndarray:
@@ -67,11 +76,7 @@ def avoidance_velocity(positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd
         close &= include
     close = close.nonzero()[0]
     i, d = ni[close], nd[close]
-    if offsets is None:
-        z = as_complex(positions)
-        o = z[i] - z[nj[close]]
-    else:
-        o = offsets[close]
+    o = _offsets_of(close, positions, ni, nj, offsets)
     gain = kappa_c * (r_avoid - d) / np.maximum(d, 1e-12)
     n = len(positions)
     return columns(np.bincount(i, weights=gain * o.real, minlength=n),
@@ -104,11 +109,7 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
             if margin > 0 and dt > 0 else np.inf
         near = (nd < reach).nonzero()[0]
         i, d = ni[near], nd[near]
-        if offsets is None:
-            z = as_complex(positions)
-            o = z[i] - z[nj[near]]
-        else:
-            o = offsets[near]
+        o = _offsets_of(near, positions, ni, nj, offsets)
         vz = as_complex(v)[i]
         # v_i . (p_j - p_i) / d_ij
         closing = -(vz.real * o.real + vz.imag * o.imag) * (1.0 / np.maximum(d, 1e-12))

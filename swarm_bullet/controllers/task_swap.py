@@ -57,11 +57,9 @@ Parameters and where each value comes from:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from scipy import sparse
-from scipy.spatial import cKDTree
 
 from ..errors import InputError
 from .base import ControllerSpec, Sensed, make_params_for
@@ -166,7 +164,7 @@ def step(sensed: Sensed, state: TaskSwapState, params: TaskSwapParams,
     p = params
     P = np.asarray(sensed.positions, dtype=float)
     Q = np.asarray(sensed.targets, dtype=float)
-    n, m = len(P), len(Q)
+    n = len(P)
     dt = float(sensed.dt)
     active = np.ones(n, bool) if sensed.active is None else np.asarray(sensed.active, bool)
     goal_b = state.goal                                     # broadcast last cycle

@@ -671,13 +671,15 @@ class BulletWorld:
             if key not in seen:
                 seen[key] = step
 
-    def _read_poses(self) -> None:
+    def _per_body(self, get, width: int) -> np.ndarray:
+        """(n, width) floats from a per-body pybullet getter that returns two 3- or 4-tuples."""
         cid = self.client
-        get = p.getBasePositionAndOrientation
-        n = self._n
+        flat = _chain(_chain(get(b, physicsClientId=cid) for b in self._body_list))
+        return np.fromiter(flat, dtype=float, count=width * self._n).reshape(self._n, width)
+
+    def _read_poses(self) -> None:
         # one flat float array straight from pybullet's ((x, y, z), (qx, qy, qz, qw)) tuples
-        st = np.fromiter(_chain(_chain(get(b, physicsClientId=cid) for b in self._body_list)),
-                         dtype=float, count=7 * n).reshape(n, 7)
+        st = self._per_body(p.getBasePositionAndOrientation, 7)
         com, q = st[:, :3], st[:, 3:]
         # pybullet returns the root's inertial (COM) frame; go back to the base_footprint frame.
         if self._local_inertial_rotated:
@@ -715,18 +717,14 @@ class BulletWorld:
 
     def _foot_velocities(self) -> tuple[np.ndarray, np.ndarray]:
         """World-frame velocity (n, 3) of each footprint point and angular velocity (n, 3)."""
-        cid = self.client
-        get = p.getBaseVelocity
-        n = self._n
-        st = np.fromiter(_chain(_chain(get(b, physicsClientId=cid) for b in self._body_list)),
-                         dtype=float, count=6 * n).reshape(n, 6)
+        st = self._per_body(p.getBaseVelocity, 6)
         lin, ang = st[:, :3], st[:, 3:]
         # velocity of the footprint point: v_com + omega x (r_foot - r_com); np.cross written out
         # (the same products and differences, without its ~20 us of set-up)
         rel = self._foot - self._com_pos
         ax, ay, az = ang[:, 0], ang[:, 1], ang[:, 2]
         rx, ry, rz = rel[:, 0], rel[:, 1], rel[:, 2]
-        out = np.empty((n, 3))
+        out = np.empty((self._n, 3))
         out[:, 0] = ay * rz - az * ry
         out[:, 1] = az * rx - ax * rz
         out[:, 2] = ax * ry - ay * rx
