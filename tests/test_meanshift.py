@@ -102,6 +102,25 @@ def test_density_matches_its_definition_with_ties(rule, self_in):
             assert occ[e] == want_occ[ri[e], tk[e]]
 
 
+def test_saturated_density_is_exact_wherever_the_weight_can_be_positive():
+    # `saturate` skips the sum for pairs whose nearest robot alone makes psi(omega_1 rho / rho_0) zero:
+    # those come back as inf, every other density is the full sum, and psi agrees everywhere
+    rng = np.random.default_rng(5)
+    p = ms.MeanShiftParams()
+    skipped = 0
+    for _ in range(20):
+        Q = rng.uniform(0, 5, (int(rng.integers(3, 20)), 2))
+        P = np.concatenate((Q[: len(Q) // 2] + rng.normal(0, 0.05, (len(Q) // 2, 2)), rng.uniform(0, 5, (8, 2))))
+        ri, tk, td = _pairs(P, Q, p.r_s)
+        exact, _ = ms._density(P, ri, tk, td, len(P), p, with_occupancy=False)
+        fast, _ = ms._density(P, ri, tk, td, len(P), p, with_occupancy=False, saturate=True)
+        cut = np.isinf(fast)
+        skipped += cut.sum()
+        assert np.array_equal(fast[~cut], exact[~cut])                     # bit for bit
+        assert np.all(ms.weight(p.omega_1 * exact[cut] / p.rho_0) == 0.0)
+        assert np.array_equal(ms.weight(p.omega_1 * fast / p.rho_0), ms.weight(p.omega_1 * exact / p.rho_0))
+    assert skipped > 20                                                     # the shortcut was taken
+
 def test_influence_is_zero_beyond_r_s():
     assert ms.influence(np.array([1.71]), 0.32, 1.7)[0] == 0.0
     assert ms.influence(np.array([0.32]), 0.32, 1.7)[0] == pytest.approx(math.exp(-0.5))

@@ -195,10 +195,29 @@ def influence(d: np.ndarray, sigma: float, r_s: float) -> np.ndarray:
     return np.where(d <= r_s, np.exp(-(d * d) / (2.0 * sigma * sigma)), 0.0)
 
 
-def group_key(group: np.ndarray, dist: np.ndarray, r_s: float) -> np.ndarray:
-    """One float per entry that sorts by (group, dist) for distances in [0, r_s]: one argsort of it
-    replaces np.lexsort (~6x slower). Distances closer than ~1e-12 m compare equal (a tie)."""
-    return group * (2.0 * r_s + 1.0) + dist
+def group_order(group: np.ndarray, dist: np.ndarray, r_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The order that sorts entries by (group, dist), for integer groups >= 0 and distances in [0, r_s],
+    and the sorted keys (int64; equal keys are ties).
+
+    key = group (2 r_s + 1) + dist is a float >= 0, and non-negative doubles order like their IEEE bit
+    patterns read as int64. The entry index is written into the low bits of that pattern, so one
+    np.sort of int64 gives the order (about 2x faster than np.argsort of the float key). Distances
+    that differ by less than those low bits are worth tie (about 1e-9 m at n = 350, 3e-8 m at
+    n = 2000), and ties keep their input order. If that tie width would exceed 1e-7 m (swarms far
+    larger than 2000), np.argsort of the float key is used instead (exact ties only).
+    """
+    key = group * (2.0 * r_s + 1.0) + dist
+    count = len(key)
+    bits = max(count - 1, 1).bit_length()
+    largest = float(key.max()) if count else 0.0
+    if largest * 2.0 ** (bits - 52) > 1e-7:                                # too coarse: exact float keys
+        order = np.argsort(key, kind="stable")
+        return order, key[order].view(np.int64)
+    low = (1 << bits) - 1
+    packed = key.view(np.int64) & ~low
+    packed |= np.arange(count)
+    packed.sort()
+    return packed & low, packed & ~low
 
 
 def run_starts(values: np.ndarray, index: np.ndarray) -> np.ndarray:
@@ -278,11 +297,12 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     ni, nj, nd, offsets = neighbour_pairs(P, p.r_s, robot_tree, offsets=True)
     # --- targets Q_i within r_s of robot i, and every robot-target distance within r_s ---
     rt = robot_tree.sparse_distance_matrix(state.target_tree, p.r_s, output_type="ndarray")
-    by_robot = np.argsort(group_key(rt["i"], rt["v"], p.r_s))              # sorted by (robot, distance)
+    by_robot, _ = group_order(rt["i"], rt["v"], p.r_s)                     # sorted by (robot, distance)
     ri, tk, td = rt["i"][by_robot], rt["j"][by_robot], rt["v"][by_robot]
 
     # --- local density (4)-(5) and the occupancy test of (6), from (i, j, k) triples ---
-    density, occupied = _density(P, ri, tk, td, n, p, with_occupancy=p.blocked_rule == "occupied")
+    with_occupancy = p.blocked_rule == "occupied"
+    density, occupied = _density(P, ri, tk, td, n, p, with_occupancy=with_occupancy, saturate=True)
     if p.target_margin > 0:                                                 # Q_i: targets within r_s - margin
         in_q = td <= p.r_s - p.target_margin
         ri, tk, td, density = ri[in_q], tk[in_q], td[in_q], density[in_q]
@@ -304,25 +324,29 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     else:
         blocked = None                                                      # decided after the weights
 
+    w_local = weight(p.omega_1 * density / p.rho_0)                         # psi of the plain density
+    # Every weight below is 0 where psi of the plain density is 0 (phi >= 0 only raises rho*), and a
+    # pair of weight 0 adds nothing to any sum: from here on only the "live" pairs are kept (about a
+    # fifth of them once most targets are held). |Q_i| and test (6) above used every pair.
+    live = (w_local > 0).nonzero()[0]
+    ri, tk, td, density, w_local = ri[live], tk[live], td[live], density[live], w_local[live]
     x, y = P[:, 0], P[:, 1]
     z = as_complex(P)
-    oz = as_complex(Q)[tk] - z[ri]                                          # q_k - p_i over the pairs of Q_i
+    oz = as_complex(Q)[tk] - z[ri]                                          # q_k - p_i over the live pairs
     ox, oy = oz.real, oz.imag
-    w_local = weight(p.omega_1 * density / p.rho_0)                         # psi of the plain density
 
     def improved_weights(grad: np.ndarray, is_blocked: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Eqs. (9)-(10) and (15): psi(rho* / rho_0) per pair, rho* = omega_1 rho + omega_2 phi, phi the
         angle between grad h_i and q_k - p_i over pi. Also returns |grad h_i| per robot and the cosine
         per pair (the shift below reuses it; 0 where it was not needed).
-        phi >= 0, so a pair whose plain psi(omega_1 rho / rho_0) is already 0 has weight 0 whatever phi
-        is: the angle is only computed for the others."""
+        Every pair here is live (plain psi > 0): the others have weight 0 whatever phi is."""
         gnorm = np.hypot(grad[:, 0], grad[:, 1])
         no_phi = gnorm == 0                                                 # phi = 0 when grad h_i = 0
         if is_blocked is not None:
             no_phi |= is_blocked
         no_phi = no_phi[ri]
         w = np.where(no_phi, w_local, 0.0)
-        idx = ((w_local > 0) & ~no_phi).nonzero()[0]
+        idx = (~no_phi).nonzero()[0]
         r = ri[idx]
         g, o = as_complex(grad)[r], oz[idx]
         # cos of the angle; a robot exactly on q_k gets cos = 0, phi = 1/2
@@ -346,8 +370,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         h_self = h_prev if p.gradient_hop == "broadcast" else h_common
         grad = hop_gradient(P, ni, nj, nd, h_prev, h_self.astype(float), h_min, offsets, h_prev_j)
         w, gnorm, cos = improved_weights(grad, None)
-        blocked = has_targets & (np.bincount(ri, weights=w_local, minlength=n) == 0)
-        w = np.where(blocked[ri], w_local, w)
+        blocked = has_targets & (np.bincount(ri, minlength=n) == 0)        # no live pair: every psi is 0
         h_new = np.where(blocked, 0, h_common)
     h_new = np.where(has_targets, h_new, h_prev).astype(np.int64)           # Algorithm 1, line 2
 
@@ -368,7 +391,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     capturing = np.zeros(n, bool)
     if p.capture:
         radius = p.capture_fraction * state.spacing if p.capture_fraction > 0 else p.delta_1
-        own = (td <= radius) & (w_local > 0)
+        own = td <= radius                                                  # (live pairs only: psi > 0)
         if own.any():
             first = first_where(ri, own)                                    # the nearest such target
             mean_shift[ri[first]] = p.kappa_rho * oz[first].view(float).reshape(-1, 2)
@@ -469,7 +492,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 
 
 def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: int,
-             p: MeanShiftParams, with_occupancy: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+             p: MeanShiftParams, with_occupancy: bool = True, saturate: bool = False
+             ) -> tuple[np.ndarray, np.ndarray | None]:
     """rho_{i,k} of eq. (4) and the occupancy flag of (6) for every (robot i, target k) pair within r_s
     (the flag only `with_occupancy`; None otherwise: only blocked_rule "occupied" uses it).
 
@@ -479,15 +503,19 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
     density_rule "closer" keeps only j nearer q_k than i (a tie-break: two robots equally near one
     free target otherwise each count the other and both see it as occupied, a silent deadlock we
     measured); "all" keeps every j. With self_in_neighbourhood, i's own term is added (literal reading).
+
+    `saturate` (rule "closer", no occupancy flag): an entry whose nearest robot to q_k alone already
+    makes psi(omega_1 rho / rho_0) zero (15) - a j in N_i strictly nearer q_k with
+    omega_1 kappa_1 g / rho_0 >= 1 - is not summed: its density is returned as inf. Every term is >= 0,
+    so the full sum would give psi = 0 too; with most targets held this skips ~90 % of the triples.
     """
     e_count = len(tk)
     if e_count == 0:
         return np.zeros(0), (np.zeros(0, bool) if with_occupancy else None)
     # work on the entries sorted by (target, distance): within a target's group, the entries before
     # entry a are the robots at most as far from q_k as robot a
-    key = group_key(tk, td, p.r_s)
-    order = np.argsort(key)
-    key_s, ri_s, td_s, tk_s = key[order], ri[order], td[order], tk[order]
+    order, key_s = group_order(tk, td, p.r_s)
+    ri_s, td_s, tk_s = ri[order], td[order], tk[order]
     index = np.arange(e_count)
     group_start = run_starts(tk_s, index)                                   # first entry of each one's group
     if p.density_rule == "closer":
@@ -495,19 +523,28 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
         count = run_starts(key_s, index) - group_start
     else:
         count = index - group_start                                         # every earlier entry; mirrored below
+    g = p.kappa_1 * np.exp(-(td_s * td_s) / (2.0 * p.sigma * p.sigma))     # kappa_1 g(||p_j - q_k||), (5): all within r_s
+    zs = as_complex(P)[ri_s]
+    saturated = None
+    if saturate and p.density_rule == "closer" and not with_occupancy:
+        to_first = zs - zs[group_start]                                     # p_i - p_j, j the robot nearest q_k
+        saturated = ((count > 0) & (p.omega_1 * g[group_start] / p.rho_0 >= 1.0)
+                     & (to_first.real * to_first.real + to_first.imag * to_first.imag <= p.r_s * p.r_s))
+        count = np.where(saturated, 0, count)
     # entry e is paired with count[e] candidates j: the entries group_start[e] .. group_start[e] + count[e] - 1,
     # laid out in one flat array, entry after entry
     a = np.repeat(index, count)                                             # entry a, once per candidate j ...
     b = np.arange(len(a)) + (group_start - (np.cumsum(count) - count))[a]   # ... and j's entry
     if p.density_rule == "all":                                             # mirrored: every other entry
         a, b = np.concatenate((a, b)), np.concatenate((b, a))
-    zs = as_complex(P)[ri_s]
     dz = zs[a] - zs[b]                                                      # p_i - p_j
     dx, dy = dz.real, dz.imag
     keep = dx * dx + dy * dy <= p.r_s * p.r_s                               # j in N_i
-    g = p.kappa_1 * influence(td_s, p.sigma, p.r_s)                         # kappa_1 g(||p_j - q_k||) per entry
+    summed = np.bincount(a, weights=g[b] * keep, minlength=e_count).astype(float, copy=False)  # (int if no triple)
+    if saturated is not None:
+        summed[saturated] = np.inf
     density = np.empty(e_count)
-    density[order] = np.bincount(a, weights=g[b] * keep, minlength=e_count)
+    density[order] = summed
     occupied = None
     if with_occupancy:                                                      # some j within delta_1 of q_k
         occupied = np.empty(e_count, bool)
