@@ -297,8 +297,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     ni, nj, nd, offsets = neighbour_pairs(P, p.r_s, robot_tree, offsets=True)
     # --- targets Q_i within r_s of robot i, and every robot-target distance within r_s ---
     rt = robot_tree.sparse_distance_matrix(state.target_tree, p.r_s, output_type="ndarray")
-    by_robot, _ = group_order(rt["i"], rt["v"], p.r_s)                     # sorted by (robot, distance)
-    ri, tk, td = rt["i"][by_robot], rt["j"][by_robot], rt["v"][by_robot]
+    ri, tk, td = rt["i"], rt["j"], rt["v"]                                  # (robot, target, distance), any order
 
     # --- local density (4)-(5) and the occupancy test of (6), from (i, j, k) triples ---
     with_occupancy = p.blocked_rule == "occupied"
@@ -324,12 +323,18 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     else:
         blocked = None                                                      # decided after the weights
 
-    w_local = weight(p.omega_1 * density / p.rho_0)                         # psi of the plain density
+    z_local = p.omega_1 * density / p.rho_0                                 # psi(z_local): psi of the plain density
     # Every weight below is 0 where psi of the plain density is 0 (phi >= 0 only raises rho*), and a
     # pair of weight 0 adds nothing to any sum: from here on only the "live" pairs are kept (about a
     # fifth of them once most targets are held). |Q_i| and test (6) above used every pair.
-    live = (w_local > 0).nonzero()[0]
-    ri, tk, td, density, w_local = ri[live], tk[live], td[live], density[live], w_local[live]
+    # The live pairs are then sorted by (robot, distance), so a robot's first pair with a property is its
+    # nearest such target (`first_where`).
+    live = (z_local < 1.0).nonzero()[0]                                     # psi(z) = 0 for z >= 1 (15) ...
+    w_local = weight(z_local[live])
+    keep = (w_local > 0).nonzero()[0]                                       # ... and where cos(pi z) rounds to -1
+    keep = keep[group_order(ri[live[keep]], td[live[keep]], p.r_s)[0]]
+    live, w_local = live[keep], w_local[keep]
+    ri, tk, td, density = ri[live], tk[live], td[live], density[live]
     x, y = P[:, 0], P[:, 1]
     z = as_complex(P)
     oz = as_complex(Q)[tk] - z[ri]                                          # q_k - p_i over the live pairs
@@ -487,8 +492,9 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     v = bound_velocity(v, P, ni, nj, nd, sensed.dt, p.r_body, p.v_max, rule=p.speed_bound, margin=p.bound_margin,
                        clearance=p.bound_clearance, offsets=offsets)
     v[~active] = 0.0
-    return v, replace(state, hop_count=h_new, vacancy_hop=vacancy_hop, vacancy_at=vacancy_at,
-                      vacancy_stamp=vacancy_stamp, escaping=escaping, capturing=capturing)
+    return v, MeanShiftState(hop_count=h_new, vacancy_hop=vacancy_hop, vacancy_at=vacancy_at,
+                             vacancy_stamp=vacancy_stamp, escaping=escaping, capturing=capturing,
+                             target_tree=state.target_tree, spacing=state.spacing)
 
 
 def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: int,
