@@ -239,20 +239,23 @@ def first_where(robot: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return idx[starts]
 
 
-def best_per_robot(robot: np.ndarray, n: int, *keys: np.ndarray) -> np.ndarray:
-    """Per robot, the index of the entry that is smallest in `keys` (most significant first; ties go to the
-    lowest entry index); -1 for a robot with no entry. Group minima instead of a sort."""
-    alive = None                                                            # entries still in the running (None: all)
-    for key in keys:
-        best = np.full(n, np.inf)
-        group, value = (robot, key) if alive is None else (robot[alive], key[alive])
-        np.minimum.at(best, group, value)
-        alive = (value == best[group]).nonzero()[0] if alive is None else alive[value == best[group]]
-    if alive is None:
-        alive = np.arange(len(robot))
-    chosen = np.full(n, len(robot), dtype=np.int64)
-    np.minimum.at(chosen, robot[alive], alive)
-    return np.where(chosen < len(robot), chosen, -1)
+def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray,
+                   stamp: np.ndarray | None = None) -> np.ndarray:
+    """Per robot i, the relay candidate j (over the pairs (ci, cj), each j at most once per i) whose
+    vacancy report wins: the freshest `stamp` (if given), then the fewest `hop`s, then the lowest j;
+    -1 for a robot with no candidate. Two group extrema instead of a sort: hop (n + 1) + j orders by
+    (hop, j) exactly, and its minimum names j."""
+    if stamp is not None:
+        s = stamp[cj]
+        freshest = np.full(n, -np.inf)
+        np.maximum.at(freshest, ci, s)
+        alive = (s == freshest[ci]).nonzero()[0]
+        ci, cj = ci[alive], cj[alive]
+    key = hop[cj] * (n + 1) + cj
+    none = np.iinfo(np.int64).max
+    best = np.full(n, none)
+    np.minimum.at(best, ci, key)
+    return np.where(best < none, best % (n + 1), -1)
 
 
 def hop_gradient(P: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
@@ -433,12 +436,10 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         if p.vacancy_memory:
             ci_, cj_ = np.concatenate((ni, np.arange(n))), np.concatenate((nj, np.arange(n)))
         # the candidate with the smallest broadcast vacancy hop count, ties to the lowest index ("hop"),
-        # after the freshest report first ("stamped"); hop * (n + 1) + j orders by (hop, j) exactly
-        hop_then_index = (hop_prev[cj_] * (n + 1) + cj_).astype(float)
-        keys = (hop_then_index,) if p.vacancy_relay == "hop" else (-stamp_prev[cj_], hop_then_index)
-        relay = best_per_robot(ci_, n, *keys)
+        # after the freshest report first ("stamped")
+        relay = freshest_relay(ci_, cj_, n, hop_prev, stamp_prev if p.vacancy_relay == "stamped" else None)
         has_relay = relay >= 0
-        r = np.where(has_relay, cj_[np.maximum(relay, 0)], 0)              # the relay j (0: none, masked below)
+        r = np.maximum(relay, 0)                                            # the relay j (0: none, masked below)
         relay_hop = np.where(has_relay, hop_prev[r], n)
         at_r = as_complex(at_prev)[r]                                       # its report, x + iy
         at_x, at_y = at_r.real, at_r.imag
