@@ -210,6 +210,53 @@ def test_pairwise_bound_limits_closing_only():
     assert np.linalg.norm(out[0]) == pytest.approx(2.0)
 
 
+# ---------------------------------------------------------------- the sorting and selection helpers
+
+def test_group_order_sorts_by_group_then_distance_and_marks_ties():
+    rng = np.random.default_rng(7)
+    for size in (1, 5, 300, 4000):
+        group = rng.integers(0, 40, size)
+        dist = rng.uniform(0, 1.7, size)
+        dist[: size // 4] = np.round(dist[: size // 4], 1)                  # many exact ties
+        order, key = ms.group_order(group, dist, 1.7, 40)
+        want = np.lexsort((np.arange(size), dist, group))                  # ties: input order
+        assert np.array_equal(order, want)
+        same = (group[order][1:] == group[order][:-1]) & (dist[order][1:] == dist[order][:-1])
+        assert np.array_equal(key[1:] == key[:-1], same)
+    # keys too large for the packed sort fall back to a stable argsort: same answer
+    group, dist = rng.integers(0, 10**7, 50), rng.uniform(0, 1.7, 50)
+    order, _ = ms.group_order(group, dist, 1.7, 10**7)
+    assert np.array_equal(order, np.lexsort((dist, group)))
+
+
+def test_run_starts_and_first_where():
+    values = np.array([0, 0, 1, 3, 3, 3, 7])
+    assert ms.run_starts(values).tolist() == [0, 0, 2, 3, 3, 3, 6]
+    robot = np.array([0, 0, 0, 2, 2, 5])
+    mask = np.array([False, True, True, False, False, True])
+    assert ms.first_where(robot, mask).tolist() == [1, 5]                  # robot 2 has no masked entry
+
+
+def test_freshest_relay_matches_brute_force():
+    rng = np.random.default_rng(11)
+    for _ in range(30):
+        n = int(rng.integers(2, 25))
+        pairs = {(int(i), int(j)) for i, j in rng.integers(0, n, (3 * n, 2)) if i != j}
+        pairs |= {(i, i) for i in range(n) if rng.random() < 0.7}          # memory: a robot is its own candidate
+        ci, cj = (np.array(x, dtype=np.int64) for x in zip(*sorted(pairs)))
+        hop = rng.integers(0, n + 1, n)
+        stamp = np.where(rng.random(n) < 0.2, -np.inf, rng.integers(0, 4, n) * 0.1)
+        for with_stamp in (False, True):
+            got = ms.freshest_relay(ci, cj, n, hop, stamp if with_stamp else None)
+            for i in range(n):
+                cands = [j for a, j in zip(ci, cj) if a == i]
+                if not cands:
+                    assert got[i] == -1
+                    continue
+                rank = (lambda j: (-stamp[j], hop[j], j)) if with_stamp else (lambda j: (hop[j], j))
+                assert got[i] == min(cands, key=rank)
+
+
 # ---------------------------------------------------------------- variants, params
 
 def test_literal_overrides_every_open_choice():

@@ -195,22 +195,21 @@ def influence(d: np.ndarray, sigma: float, r_s: float) -> np.ndarray:
     return np.where(d <= r_s, np.exp(-(d * d) / (2.0 * sigma * sigma)), 0.0)
 
 
-def group_order(group: np.ndarray, dist: np.ndarray, r_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """The order that sorts entries by (group, dist), for integer groups >= 0 and distances in [0, r_s],
+def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int) -> tuple[np.ndarray, np.ndarray]:
+    """The order that sorts entries by (group, dist), for integer groups in [0, groups) and distances in [0, r_s],
     and the sorted keys (int64; equal keys are ties).
 
     key = group (2 r_s + 1) + dist is a float >= 0, and non-negative doubles order like their IEEE bit
     patterns read as int64. The entry index is written into the low bits of that pattern, so one
     np.sort of int64 gives the order (about 2x faster than np.argsort of the float key). Distances
-    that differ by less than those low bits are worth tie (about 1e-9 m at n = 350, 3e-8 m at
-    n = 2000), and ties keep their input order. If that tie width would exceed 1e-7 m (swarms far
-    larger than 2000), np.argsort of the float key is used instead (exact ties only).
+    that differ by less than those low bits are a tie (about 1e-9 m at n = 350, 3e-8 m at n = 2000),
+    and ties keep their input order. If that tie width would exceed 1e-7 m (several thousand robots),
+    a stable np.argsort of the float key is used instead (exact ties only).
     """
     key = group * (2.0 * r_s + 1.0) + dist
     count = len(key)
     bits = max(count - 1, 1).bit_length()
-    largest = float(key.max()) if count else 0.0
-    if largest * 2.0 ** (bits - 52) > 1e-7:                                # too coarse: exact float keys
+    if groups * (2.0 * r_s + 1.0) * 2.0 ** (bits - 52) > 1e-7:             # the largest key's tie width: too coarse
         order = np.argsort(key, kind="stable")
         return order, key[order].view(np.int64)
     low = (1 << bits) - 1
@@ -220,12 +219,17 @@ def group_order(group: np.ndarray, dist: np.ndarray, r_s: float) -> tuple[np.nda
     return packed & low, packed & ~low
 
 
-def run_starts(values: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """For a sorted array, the index of the first element equal to each element (`index`: arange(len))."""
-    change = np.empty(len(values), bool)
+def run_starts(values: np.ndarray) -> np.ndarray:
+    """For a sorted array, the index of the first element equal to each element."""
+    count = len(values)
+    change = np.empty(count, bool)
     change[:1] = True
     np.not_equal(values[1:], values[:-1], out=change[1:])
-    return np.maximum.accumulate(np.where(change, index, 0))
+    starts = change.nonzero()[0]
+    length = np.empty(len(starts), np.int64)                                # of each run
+    length[:-1] = starts[1:] - starts[:-1]
+    length[-1:] = count - starts[-1:]
+    return np.repeat(starts, length)
 
 
 def first_where(robot: np.ndarray, mask: np.ndarray) -> np.ndarray:
@@ -335,7 +339,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     live = (z_local < 1.0).nonzero()[0]                                     # psi(z) = 0 for z >= 1 (15) ...
     w_local = weight(z_local[live])
     keep = (w_local > 0).nonzero()[0]                                       # ... and where cos(pi z) rounds to -1
-    keep = keep[group_order(ri[live[keep]], td[live[keep]], p.r_s)[0]]
+    keep = keep[group_order(ri[live[keep]], td[live[keep]], p.r_s, n)[0]]
     live, w_local = live[keep], w_local[keep]
     ri, tk, td, density = ri[live], tk[live], td[live], density[live]
     x, y = P[:, 0], P[:, 1]
@@ -521,13 +525,13 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
         return np.zeros(0), (np.zeros(0, bool) if with_occupancy else None)
     # work on the entries sorted by (target, distance): within a target's group, the entries before
     # entry a are the robots at most as far from q_k as robot a
-    order, key_s = group_order(tk, td, p.r_s)
+    order, key_s = group_order(tk, td, p.r_s, int(tk.max()) + 1)
     ri_s, td_s, tk_s = ri[order], td[order], tk[order]
     index = np.arange(e_count)
-    group_start = run_starts(tk_s, index)                                   # first entry of each one's group
+    group_start = run_starts(tk_s)                                   # first entry of each one's group
     if p.density_rule == "closer":
         # strictly nearer robots only: those before the first entry at the same distance (a tie: neither counts)
-        count = run_starts(key_s, index) - group_start
+        count = run_starts(key_s) - group_start
     else:
         count = index - group_start                                         # every earlier entry; mirrored below
     g = p.kappa_1 * np.exp(-(td_s * td_s) / (2.0 * p.sigma * p.sigma))     # kappa_1 g(||p_j - q_k||), (5): all within r_s
