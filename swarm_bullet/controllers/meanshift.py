@@ -256,7 +256,7 @@ def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray,
         alive = (s == freshest[ci]).nonzero()[0]
         ci, cj = ci[alive], cj[alive]
     key = hop[cj] * (n + 1) + cj
-    none = np.iinfo(np.int64).max
+    none = (n + 1) ** 2                                                     # above every key: hop <= n, j < n
     best = np.full(n, none)
     np.minimum.at(best, ci, key)
     return np.where(best < none, best % (n + 1), -1)
