@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import json
 import os
 import sys
@@ -33,6 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from checkout import load_checkout  # noqa: E402  (benchmarks/checkout.py)
 from swarm_bullet.robots import robot_profile  # noqa: E402
 from swarm_bullet.worlds.bullet import BulletSettings, BulletWorld  # noqa: E402
 
@@ -45,16 +45,8 @@ def grid(n: int, spacing: float = 0.6) -> np.ndarray:
 
 def load_baseline(path: str):
     """The bullet-world module and robot_profile of the checkout at ``path`` (its swarm_bullet/)."""
-    root = Path(path).resolve() / "swarm_bullet"
-    if not (root / "worlds" / "bullet.py").is_file():
-        raise SystemExit(f"--baseline: no swarm_bullet/worlds/bullet.py under {path}")
-    name = "swarm_bullet_baseline"
-    spec = importlib.util.spec_from_file_location(name, root / "__init__.py",
-                                                  submodule_search_locations=[str(root)])
-    pkg = importlib.util.module_from_spec(spec)
-    sys.modules[name] = pkg
-    spec.loader.exec_module(pkg)
-    return importlib.import_module(name + ".worlds.bullet"), importlib.import_module(name + ".robots")
+    pkg = load_checkout(path, need="worlds/bullet.py")
+    return importlib.import_module(pkg.__name__ + ".worlds.bullet"), importlib.import_module(pkg.__name__ + ".robots")
 
 
 def run_speed(n: int, sim_seconds: float, profile: str, settings: BulletSettings,

@@ -1,7 +1,8 @@
 """Wall time per control step (controller + kinematic world) against swarm size.
 
-    python benchmarks/step_speed.py            # n = 50, 200, 350, 1000, 2000
-    python benchmarks/step_speed.py --quick    # n = 50, 200, 350
+    python benchmarks/step_speed.py                        # n = 50, 200, 350, 1000, 2000
+    python benchmarks/step_speed.py --quick                # n = 50, 200, 350
+    python benchmarks/step_speed.py --baseline /tmp/old    # A/B against another checkout
 
 Robots are placed as they are mid-run (most on targets of a dna lattice, some around it), the
 controller and world are stepped `--steps` times, and the median step time is reported together
@@ -9,64 +10,84 @@ with the per-robot cost (microseconds per robot per step) so the scaling can be 
 This is repeated `--repeat` times (default 7), round robin over the n values, and the fastest median
 per n is reported (the others are slowed by whatever else the machine runs); the JSON line also has
 every repeat's median.
+
+``--baseline DIR`` loads the controller and kinematic world of another checkout (``DIR/swarm_bullet``,
+e.g. ``git worktree add /tmp/old COMMIT``) and times it alternately with this one, from the same
+positions, and prints the ratio this / baseline per n (of the fastest medians, and the median of the
+per-repeat ratios): on a shared machine single timings swing by +-30 %, the ratio much less.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from swarm_bullet.controllers import CONTROLLERS, Sensed
-from swarm_bullet.placement import start_positions
-from swarm_bullet.shapes import make_shape
-from swarm_bullet.worlds.kinematic import KinematicWorld
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from checkout import load_checkout  # noqa: E402  (benchmarks/checkout.py)
+from swarm_bullet.placement import start_positions  # noqa: E402
+from swarm_bullet.shapes import make_shape  # noqa: E402
+
+THIS = "swarm_bullet"
 
 
-def _setup(n: int, shape: str = "dna"):
-    spec = CONTROLLERS["meanshift"]
-    params = spec.make_params("paper-sim", {})
+def _start(n: int, shape: str = "dna") -> tuple[np.ndarray, np.ndarray]:
+    """Targets and mid-run positions: 80 % of the robots near targets, the rest where they started."""
     targets = make_shape(shape, n, 1.0).targets
     rng = np.random.default_rng(0)
     start, _ = start_positions(targets, n, 0, "around")
-    # mid-run: 80% of robots near targets, the rest where they started
     on = rng.random(n) < 0.8
-    positions = np.where(on[:, None], targets + rng.normal(0, 0.1, targets.shape), start)
-    return spec, params, targets, positions
+    return targets, np.where(on[:, None], targets + rng.normal(0, 0.1, targets.shape), start)
 
 
-def _median_step(spec, params, targets, positions, steps: int) -> float:
+def _median_step(package: str, targets: np.ndarray, positions: np.ndarray, steps: int) -> float:
+    """Median wall time of one control step (controller + world) of the swarm_bullet in `package`."""
+    controllers = importlib.import_module(package + ".controllers")
+    kinematic = importlib.import_module(package + ".worlds.kinematic")
+    spec = controllers.CONTROLLERS["meanshift"]
+    params = spec.make_params("paper-sim", {})
     n = len(positions)
     rng = np.random.default_rng(0)
-    world = KinematicWorld(0.1)
+    world = kinematic.KinematicWorld(0.1)
     world.reset(positions, np.zeros(n))
     state = spec.init(n, targets, params, np.random.default_rng(0))
     times = []
     for k in range(steps + 5):
         t0 = time.perf_counter()
-        v, state = spec.step(Sensed(world.positions, targets, 0.1, k * 0.1), state, params, rng)
+        v, state = spec.step(controllers.Sensed(world.positions, targets, 0.1, k * 0.1), state, params, rng)
         world.step(v)
         if k >= 5:
             times.append(time.perf_counter() - t0)
     return float(np.median(times))
 
 
-def measure_all(ns: list[int], steps: int, repeat: int = 1) -> list[dict]:
-    """Round robin: each repeat times every n once, so a slow spell of the machine hits all n alike
-    rather than one n's every repeat. Reports the fastest of the `repeat` medians per n."""
-    setups = {n: _setup(n) for n in ns}
-    medians = {n: [] for n in ns}
+def measure_all(ns: list[int], steps: int, repeat: int = 1, baseline: str | None = None) -> list[dict]:
+    """Round robin: each repeat times every n once (and the baseline right after), so a slow spell of
+    the machine hits all n alike rather than one n's every repeat. Fastest of the medians per n."""
+    starts = {n: _start(n) for n in ns}
+    packages = [THIS] + ([baseline] if baseline else [])
+    medians = {(pkg, n): [] for pkg in packages for n in ns}
     for _ in range(repeat):
         for n in ns:
-            medians[n].append(_median_step(*setups[n], steps))
+            for pkg in packages:
+                medians[pkg, n].append(_median_step(pkg, *starts[n], steps))
     rows = []
     for n in ns:
-        med = min(medians[n])
-        rows.append({"n": n, "median_ms": round(med * 1e3, 3), "us_per_robot": round(med * 1e6 / n, 2),
-                     "repeat_medians_ms": [round(m * 1e3, 3) for m in medians[n]]})
+        med = min(medians[THIS, n])
+        row = {"n": n, "median_ms": round(med * 1e3, 3), "us_per_robot": round(med * 1e6 / n, 2),
+               "repeat_medians_ms": [round(m * 1e3, 3) for m in medians[THIS, n]]}
+        if baseline:
+            base = medians[baseline, n]
+            row["baseline_median_ms"] = round(min(base) * 1e3, 3)
+            row["ratio_of_best"] = round(med / min(base), 3)
+            row["ratio_median"] = round(float(np.median(np.array(medians[THIS, n]) / np.array(base))), 3)
+        rows.append(row)
     return rows
 
 
@@ -76,13 +97,19 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=60)
     ap.add_argument("--repeat", type=int, default=7, help="repeats per n; the fastest median is reported")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--baseline", metavar="DIR", help="another checkout to compare with (ratios printed)")
     args = ap.parse_args(argv)
     ns = [50, 200, 350] if args.quick else [int(x) for x in args.n.split(",")]
-    rows = measure_all(ns, args.steps, repeat=args.repeat)
-    print(f"{'n':>6}{'ms/step':>10}{'us/robot':>10}{'vs n=' + str(ns[0]):>10}")
+    baseline = load_checkout(args.baseline, need="controllers/meanshift.py").__name__ if args.baseline else None
+    rows = measure_all(ns, args.steps, repeat=args.repeat, baseline=baseline)
+    header = f"{'n':>6}{'ms/step':>10}{'us/robot':>10}{'vs n=' + str(ns[0]):>10}"
+    print(header + (f"{'baseline ms':>13}{'this/base':>11}{'(median)':>10}" if baseline else ""))
     for r in rows:
-        print(f"{r['n']:>6}{r['median_ms']:>10.3f}{r['us_per_robot']:>10.2f}{r['us_per_robot'] / rows[0]['us_per_robot']:>10.2f}")
-    print(json.dumps({"benchmark": "step_speed", "rows": rows}))
+        line = f"{r['n']:>6}{r['median_ms']:>10.3f}{r['us_per_robot']:>10.2f}{r['us_per_robot'] / rows[0]['us_per_robot']:>10.2f}"
+        if baseline:
+            line += f"{r['baseline_median_ms']:>13.3f}{r['ratio_of_best']:>11.3f}{r['ratio_median']:>10.3f}"
+        print(line)
+    print(json.dumps({"benchmark": "step_speed", "baseline": args.baseline, "rows": rows}))
     return 0
 
 
