@@ -528,7 +528,7 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
     order, key_s = group_order(tk, td, p.r_s, int(tk.max()) + 1)
     ri_s, td_s, tk_s = ri[order], td[order], tk[order]
     index = np.arange(e_count)
-    group_start = run_starts(tk_s)                                   # first entry of each one's group
+    group_start = run_starts(tk_s)                                          # first entry of each one's group
     if p.density_rule == "closer":
         # strictly nearer robots only: those before the first entry at the same distance (a tie: neither counts)
         count = run_starts(key_s) - group_start
