@@ -340,3 +340,16 @@ def test_inactive_robots_do_not_move():
     active[4] = False
     v, _ = ms.step(Sensed(P, Q, 0.1, 0.0, active), ms.init(9, Q, params, rng), params, rng)
     assert np.all(v[4] == 0) and np.any(v[active] != 0)
+
+
+@pytest.mark.parametrize("memory", [True, False])
+def test_robots_with_no_neighbour_still_head_for_the_shape(memory):
+    # every robot alone (no relay candidate at all without vacancy_memory): no crash, guidance (13)
+    Q = _lattice(2, 2)
+    P = np.array([[-20.0, 0.0], [20.0, 0.0], [0.0, 30.0]])
+    params = ms.MeanShiftParams(vacancy_memory=memory)
+    rng = np.random.default_rng(0)
+    v, state = ms.step(Sensed(P, Q, 0.1, 0.0), ms.init(3, Q, params, rng), params, rng)
+    toward = np.einsum("ij,ij->i", v, Q.mean(axis=0) - P)
+    assert np.all(toward > 0)                                               # each moves toward the targets
+    assert np.all(state.vacancy_hop == 3) and np.isnan(state.vacancy_at).all()
