@@ -190,9 +190,14 @@ def weight(z: np.ndarray) -> np.ndarray:
     return out
 
 
+def gaussian(d: np.ndarray, sigma: float) -> np.ndarray:
+    """exp(-d^2 / (2 sigma^2)): g(d) of eq. (5) for d <= r_s (pairs already known to be within r_s)."""
+    return np.exp(-(d * d) / (2.0 * sigma * sigma))
+
+
 def influence(d: np.ndarray, sigma: float, r_s: float) -> np.ndarray:
     """g(d), eq. (5): exp(-d^2 / (2 sigma^2)) for d <= r_s, else 0."""
-    return np.where(d <= r_s, np.exp(-(d * d) / (2.0 * sigma * sigma)), 0.0)
+    return np.where(d <= r_s, gaussian(d, sigma), 0.0)
 
 
 def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int) -> tuple[np.ndarray, np.ndarray]:
@@ -534,7 +539,7 @@ def _density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: i
         count = run_starts(key_s) - group_start
     else:
         count = index - group_start                                         # every earlier entry; mirrored below
-    g = p.kappa_1 * np.exp(-(td_s * td_s) / (2.0 * p.sigma * p.sigma))     # kappa_1 g(||p_j - q_k||), (5): all within r_s
+    g = p.kappa_1 * gaussian(td_s, p.sigma)                                 # kappa_1 g(||p_j - q_k||), (5): all within r_s
     zs = as_complex(P)[ri_s]
     saturated = None
     if saturate and p.density_rule == "closer" and not with_occupancy:
