@@ -30,6 +30,9 @@ from .validation import build, rule
 
 DEFAULT_V_MAX = 0.22          # m/s when neither the table nor the wheel joints' <limit> give one
 MIN_BODY_GAP = 0.02           # m left between two bodies on neighbouring targets of a stage
+# m: how far the collision-avoidance range (16) reaches beyond the body diameter 2 r_body: the
+# paper's robot (Sec. IV.A) has r_avoid 0.5 m and r_body 0.15 m, so 0.5 - 2 x 0.15 = 0.2 m
+AVOID_BEYOND_BODY = 0.2
 
 
 @dataclass(frozen=True)
@@ -207,6 +210,26 @@ def parse_robot(value: Any, src: str) -> RobotProfile:
         raise InputError(f"{src}: robot must be one of {sorted(ROBOT_PROFILES)} or a [robot] table with a "
                          f"urdf, got {value!r}")
     return ROBOT_PROFILES[value]
+
+
+def avoidance_range(r_avoid: float, r_body: float, spacings: list[float]) -> float:
+    """The avoidance range (16) for a robot of radius `r_body` on stages of these target `spacings`.
+
+    The presets' r_avoid (0.5 m) is the paper's, for its 0.15 m robot. For a larger body the range
+    must reach past the bound distance 2 r_body (+ the pairwise clearance): else (16) only acts once
+    two robots already stand at the bound, and the bound stops them dead. Measured with the official
+    TurtleBot3 Waffle Pi (r_body 0.2377 m, bound distance 0.495 m) on R -> A -> L at spacing 0.6 m,
+    seeds 0-9, kinematic world: r_avoid 0.5 -> 6 of 30 stages converged, 0.55 -> 18, 0.6 -> 28;
+    bullet world: 0.6 -> 29 (benchmarks/official_ral.py). A range beyond the spacing makes robots on
+    neighbouring targets push each other off (0.73: 0 of 30).
+
+    So: r_avoid is raised to 2 r_body + AVOID_BEYOND_BODY (the paper's own margin), but never past
+    the smallest target spacing; it is never lowered (the Burger and the paper's robot keep 0.5 m).
+    """
+    wanted = 2.0 * r_body + AVOID_BEYOND_BODY
+    if spacings:
+        wanted = min(wanted, min(spacings))
+    return max(float(r_avoid), float(wanted))
 
 
 def check_spacing(profile: RobotProfile, spacings: list[float], src: str) -> None:

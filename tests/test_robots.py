@@ -9,7 +9,9 @@ from swarm_bullet.errors import InputError
 from swarm_bullet.robot_description import load_description
 from swarm_bullet.robots import (
     DEFAULT_V_MAX,
+    AVOID_BEYOND_BODY,
     ROBOT_PROFILES,
+    avoidance_range,
     check_spacing,
     parse_robot,
 )
@@ -106,6 +108,19 @@ def test_spacing_must_leave_two_centimetres_between_bodies():
     message = str(err.value)
     assert message.startswith("run.toml: stages[1].spacing = 0.25 m leaves 0.3 cm")
     assert "spacing >= 0.267 m" in message
+
+
+def test_avoidance_range_reaches_past_a_large_body_but_not_past_the_spacing():
+    burger, waffle = ROBOT_PROFILES["turtlebot3-burger"], ROBOT_PROFILES["turtlebot3-waffle-pi"]
+    # small bodies keep the preset's range: the paper's robot and the Burger
+    assert avoidance_range(0.5, 0.15, [1.0]) == 0.5
+    assert avoidance_range(0.5, burger.r_body, [0.6]) == 0.5
+    # the Waffle Pi: 2 r_body + the paper's margin, capped at the smallest spacing
+    assert avoidance_range(0.5, waffle.r_body, [0.6, 0.8]) == pytest.approx(0.6)
+    assert avoidance_range(0.5, waffle.r_body, [1.0]) == pytest.approx(2 * waffle.r_body + AVOID_BEYOND_BODY)
+    assert avoidance_range(0.5, waffle.r_body, [1.0]) > 2 * waffle.r_body + 0.1
+    # never lowered
+    assert avoidance_range(0.9, waffle.r_body, [0.6]) == 0.9
 
 
 def test_a_scenario_with_a_robot_table(tmp_path):
