@@ -3,6 +3,7 @@
     python benchmarks/official_ral.py ws/src/turtlebot3/turtlebot3_description/urdf/turtlebot3_waffle_pi.urdf
     python benchmarks/official_ral.py ROBOT.urdf [ROBOT2.urdf.xacro ...] --builtin --seeds 10
     python benchmarks/official_ral.py ROBOT.urdf --r-avoid preset      # the preset's r_avoid (0.5 m)
+    python benchmarks/official_ral.py ROBOT.urdf --param speed_bound=slide   # any controller parameter
     python benchmarks/official_ral.py --quick                          # a description written here, 1 seed
 
 ROBOT is a .urdf or .urdf.xacro file (as a scenario's [robot] urdf, with --xacro-arg and
@@ -88,8 +89,18 @@ def write_description(folder: Path) -> Path:
     return path
 
 
+def param_value(text: str):
+    """A --param value: a number, true/false, or the string itself."""
+    if text in ("true", "false"):
+        return text == "true"
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
 def demo_scenario(robot, seed: int, r_avoid: str, timeout: float | None, stages: int | None,
-                  profile) -> tuple:
+                  profile, extra: dict) -> tuple:
     """The shipped ral.toml with this robot (a profile name or a [robot] table) and seed; returns
     (scenario, the r_avoid it runs)."""
     data = tomllib.loads(resolve_scenario_path("ral").read_text(encoding="utf-8"))
@@ -108,7 +119,7 @@ def demo_scenario(robot, seed: int, r_avoid: str, timeout: float | None, stages:
         value = preset.r_avoid
     else:
         value = float(r_avoid)
-    data["params"] = {**data.get("params", {}), "r_avoid": value}
+    data["params"] = {**data.get("params", {}), **extra, "r_avoid": value}
     return parse_scenario(data, src=str(ROOT / "scenarios" / "ral.toml")), value
 
 
@@ -122,7 +133,8 @@ def run_robot(label: str, robot, profile, args) -> dict:
           flush=True)
     per_seed, r_avoid_used, named, r_avoid_in_summary = [], None, None, None
     for seed in range(args.seeds):
-        sc, r_avoid_used = demo_scenario(robot, seed, args.r_avoid, args.timeout, args.stages, profile)
+        sc, r_avoid_used = demo_scenario(robot, seed, args.r_avoid, args.timeout, args.stages, profile,
+                                         args.extra)
         summary, _ = run_scenario(sc, progress=False)
         named = summary["robot_profile"]
         r_avoid_in_summary = summary["params"].get("r_avoid")
@@ -166,9 +178,17 @@ def main(argv=None) -> int:
     ap.add_argument("--package-dir", action="append", metavar="DIR", help="where package://NAME/ is looked up first")
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--r-avoid", default="auto", help="auto (default), preset, or a value in m")
+    ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                    help="a controller parameter for every run (a number, true/false or a string)")
     ap.add_argument("--quick", action="store_true", help="a description written here, one seed, one 5 s stage")
     args = ap.parse_args(argv)
     args.timeout = args.stages = None
+    args.extra = {}
+    for item in args.param:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            ap.error(f"--param must be NAME=VALUE, got {item!r}")
+        args.extra[name] = param_value(value)
     with tempfile.TemporaryDirectory(prefix="official_ral-") as tmp:
         specs = list(args.robots)
         if args.quick:
@@ -192,7 +212,8 @@ def main(argv=None) -> int:
                 if args.package_dir:
                     robot["package_dirs"] = [str(Path(d).resolve()) for d in args.package_dir]
             rows.append(run_robot(Path(spec).name if spec not in ROBOT_PROFILES else spec, robot, profile, args))
-    print(json.dumps({"benchmark": "official_ral", "seeds": args.seeds, "r_avoid": args.r_avoid, "robots": rows}))
+    print(json.dumps({"benchmark": "official_ral", "seeds": args.seeds, "r_avoid": args.r_avoid,
+                      "params": args.extra, "robots": rows}))
     return 0
 
 
