@@ -58,6 +58,17 @@ def load_robot(spec: str, xacro_args: list[str] | None = None, package_dirs: lis
     return profile_from_table(table, Path.cwd())
 
 
+def robot_entry(spec: str) -> str | dict:
+    """A scenario's `robot` for a ROBOT argument: a built-in profile name as it is, a .urdf or .urdf.xacro
+    file as a [robot] table with its absolute path (so it does not depend on the scenario's folder)."""
+    if spec in ROBOT_PROFILES:
+        return spec
+    if not spec.endswith((".urdf", ".xacro")):
+        raise InputError(f"robot {spec!r}: expected a profile name ({', '.join(sorted(ROBOT_PROFILES))}) or a "
+                         ".urdf or .urdf.xacro file")
+    return {"urdf": str(Path(spec).resolve())}
+
+
 def description_of(profile: RobotProfile):
     """The derived description of a profile (built-in profiles: derived from their shipped file)."""
     from .robot_description import load_description

@@ -6,7 +6,7 @@ import pytest
 from test_robot_description import RADIUS, write_package
 
 from swarm_bullet.errors import InputError
-from swarm_bullet.robot_cli import add_robot_commands, check_tracking, load_robot
+from swarm_bullet.robot_cli import add_robot_commands, check_tracking, load_robot, robot_entry
 from swarm_bullet.robots import ROBOT_PROFILES, RobotTable, profile_from_table
 
 
@@ -81,3 +81,18 @@ def test_bad_robot_arguments(tmp_path):
     with pytest.raises(InputError, match="URDF not found"):
         load_robot(str(tmp_path / "none.urdf"))
     assert not list(tmp_path.glob("*.png"))
+
+
+def test_robot_entry_puts_a_robot_argument_into_a_scenario(tmp_path, monkeypatch):
+    from swarm_bullet.scenario import parse_scenario, read_toml
+
+    urdf = write_package(tmp_path)
+    monkeypatch.chdir(urdf.parent)
+    assert robot_entry("turtlebot3-waffle-pi") == "turtlebot3-waffle-pi"
+    entry = robot_entry(urdf.name)                       # relative to where the user stands
+    assert entry == {"urdf": str(urdf.resolve())}
+    path, data = read_toml("ral")
+    sc = parse_scenario({**data, "robot": entry}, str(path))
+    assert sc.robot.description is not None and sc.robot.r_body == pytest.approx(sc.robot.description.r_body)
+    with pytest.raises(InputError, match="expected a profile name"):
+        robot_entry("turtlebot4")
