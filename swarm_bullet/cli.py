@@ -144,9 +144,15 @@ DEMOS = {"ral": "ral.toml"}
 
 
 def _cmd_demo(args) -> None:
-    from .scenario import load_scenario
+    from .robot_cli import robot_entry
+    from .scenario import parse_scenario, read_toml
 
-    _run_and_write(load_scenario(DEMOS[args.demo], seed=args.seed), args, gif=True)
+    path, data = read_toml(DEMOS[args.demo])
+    if args.seed is not None:
+        data["seed"] = args.seed
+    if args.robot is not None:
+        data["robot"] = robot_entry(args.robot)
+    _run_and_write(parse_scenario(data, str(path)), args, gif=True)
 
 
 def _cmd_sweep(args) -> int:
@@ -224,6 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace --out's old contents whole if it is not empty")
     p.add_argument("--seed", type=_seed, default=None, help="random seed for the start positions (default 0)")
     p.add_argument("--gui", action="store_true", help="open pybullet's GUI (needs a display)")
+    p.add_argument("--robot", default=None, metavar="ROBOT",
+                   help="a robot profile or your .urdf/.urdf.xacro file (default: the demo's turtlebot3-burger)")
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("sweep", help="run a grid of trials (controllers x shapes x n x seeds) in parallel")

@@ -46,7 +46,7 @@ from .data import data_dir
 from .errors import InputError
 from .faults import Faults, parse_faults
 from .placement import PLACEMENTS
-from .robots import RobotProfile, check_spacing, parse_robot
+from .robots import RobotProfile, avoidance_range, check_spacing, parse_robot
 from .validation import Rule, build, check_value, rule
 from .worlds import WORLDS as WORLD_REGISTRY
 from .worlds import parse_world_options
@@ -206,7 +206,8 @@ def controller_params(scenario: Scenario):
 
     [params] is checked against the controller's parameter dataclass (types from its annotations,
     ranges from its `rule(...)` fields, cross-checks in its __post_init__). r_body is the robot's
-    (a physical fact); v_max is the smaller of the preset's and the robot's.
+    (a physical fact); v_max is the smaller of the preset's and the robot's; r_avoid reaches past a
+    large robot's body, up to the smallest stage spacing (robots.avoidance_range), unless [params] sets it.
     """
     spec = CONTROLLERS[scenario.controller]
     params = build(spec.params_type, scenario.params, src=scenario.source, where="params.",
@@ -217,6 +218,11 @@ def controller_params(scenario: Scenario):
         changes["r_body"] = profile.r_body
     if "v_max" not in scenario.params:
         changes["v_max"] = min(params.v_max, profile.v_max)
+    if "r_avoid" not in scenario.params and hasattr(params, "r_avoid"):
+        r_avoid = avoidance_range(params.r_avoid, changes.get("r_body", params.r_body),
+                                  [st.spacing for st in scenario.stages])
+        if r_avoid != params.r_avoid:
+            changes["r_avoid"] = r_avoid
     try:
         return replace(params, **changes) if changes else params
     except InputError as exc:
