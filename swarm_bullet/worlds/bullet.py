@@ -46,6 +46,7 @@ from ..robots import RobotProfile
 from ..diff_drive import UnicycleParams, drive_commands
 from .base import Contact
 from .bullet_contacts import ContactSensing
+from .bullet_regions import RegionGrid, capture_state, client_count, ghost_shape, GhostPool, restore_state, REBALANCE
 from .bullet_engine import (
     ANCHOR,
     BODY,
@@ -140,15 +141,25 @@ class BulletWorld(ContactSensing):
         if self.client < 0:
             raise RuntimeError("could not connect to pybullet")
         self._closed = False
+        self._cids = [self.client]             # one pybullet client per region (bullet_regions)
+        self._planes: list[int] = []
+        self._grid: RegionGrid | None = None
+        self._owner = np.zeros(0, dtype=int)   # the client (index into _cids) of each robot
+        self._members: list[np.ndarray] = []   # robot indices of each client
+        self._member_bodies: list[list[int]] = []
+        self._ghosts: list[GhostPool] = []
+        self._anchor_bits: list[list[int]] = []
+        self._handovers = 0
         self._n = 0
-        self._bodies = np.zeros(0, dtype=int)
-        self._index_of = np.zeros(0, dtype=int)
+        self._bodies = np.zeros(0, dtype=int)  # each robot's body id in its own client
+        self._index_of: list[np.ndarray] = []  # per client: body id -> robot index (-1: none)
         self._wheel_idx: list[int] = []
         self._steps = 0
         self._pos = np.zeros((0, 2))
         self._head = np.zeros(0)
         self._quat = np.zeros((0, 4))
         self._com_pos = np.zeros((0, 3))
+        self._com_quat = np.zeros((0, 4))
         self._frozen = np.zeros(0, dtype=bool)
         self._last_v = np.zeros(0)
         self._last_omega = np.zeros(0)
@@ -162,11 +173,12 @@ class BulletWorld(ContactSensing):
         self._tree: cKDTree | None = None      # k-d tree on _pos (built when first needed)
         self._sent = (np.zeros(0), np.zeros(0))  # wheel targets last sent to pybullet
         self._body_top = 0.0                   # height of the body's top above the footprint
-        self._anchors: list[int] = []          # island anchor bodies (bullet_engine.add_island_anchor)
+        self._anchors: list[list[int]] = []    # per client: island anchors (bullet_engine.add_island_anchor)
+        self._links: dict[str, int] = {}       # link name -> link index of the robot URDF
 
     # ------------------------------------------------------------------ setup
-    def _setup_engine(self) -> None:
-        cid = self.client
+    def _setup_engine(self, cid: int) -> int:
+        """Empty client ``cid``: gravity, the engine settings and the ground plane (returned)."""
         p.resetSimulation(physicsClientId=cid)
         p.setGravity(0, 0, -9.81, physicsClientId=cid)
         p.setPhysicsEngineParameter(
@@ -180,27 +192,26 @@ class BulletWorld(ContactSensing):
             physicsClientId=cid,
         )
         plane_shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
-        self._plane = p.createMultiBody(0, plane_shape, physicsClientId=cid)
-        p.changeDynamics(self._plane, -1, lateralFriction=1.0, contactProcessingThreshold=0.0,
+        plane = p.createMultiBody(0, plane_shape, physicsClientId=cid)
+        p.changeDynamics(plane, -1, lateralFriction=1.0, contactProcessingThreshold=0.0,
                          physicsClientId=cid)
-        p.setCollisionFilterGroupMask(self._plane, -1, GROUND, GEAR | BODY,
-                                      physicsClientId=cid)
+        p.setCollisionFilterGroupMask(plane, -1, GROUND, GEAR | BODY, physicsClientId=cid)
+        return plane
 
-    def _load_robot(self, x: float, y: float, quat) -> int:
-        cid = self.client
+    def _load_robot(self, cid: int, x: float, y: float, quat) -> int:
         flags = p.URDF_USE_IMPLICIT_CYLINDER | p.URDF_USE_INERTIA_FROM_FILE
         if not self.gui:     # nothing is drawn headless: skip parsing and loading the visual shapes
             flags |= p.URDF_IGNORE_VISUAL_SHAPES
         if self.settings.merge_fixed_links:
             flags |= p.URDF_MERGE_FIXED_LINKS
-        body = p.loadURDF(self._urdf, basePosition=(x, y, 0.0), baseOrientation=quat,
+        return p.loadURDF(self._urdf, basePosition=(x, y, 0.0), baseOrientation=quat,
                           flags=flags, physicsClientId=cid)
-        return body
 
-    def _configure_robot(self, body: int, links: dict[str, int], island_bit: int = 0) -> None:
-        """Friction, damping and collision filters of one robot; `island_bit`: its anchor's bit."""
-        cid = self.client
+    def _configure_robot(self, cid: int, body: int, island_bit: int = 0) -> None:
+        """Friction, damping, collision filters and wheel motors (target 0) of one robot;
+        `island_bit`: its anchor's bit."""
         s = self.settings
+        links = self._links
         body_group, body_mask = BODY | island_bit, BODY | GROUND | (ANCHOR if island_bit else 0)
         p.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
         for name, link in links.items():
@@ -232,15 +243,27 @@ class BulletWorld(ContactSensing):
                              contactProcessingThreshold=self._body_threshold,
                              physicsClientId=cid)
             p.setCollisionFilterGroupMask(body, -1, body_group, body_mask, physicsClientId=cid)
+        p.setJointMotorControlArray(body, self._wheel_idx, p.VELOCITY_CONTROL, targetVelocities=[0.0, 0.0],
+                                    forces=[self.wheel_torque] * 2, physicsClientId=cid)
 
-    def _link_map(self, body: int) -> dict[str, int]:
-        cid = self.client
+    def _link_map(self, cid: int, body: int) -> dict[str, int]:
         links = {}
         for j in range(p.getNumJoints(body, physicsClientId=cid)):
             info = p.getJointInfo(body, j, physicsClientId=cid)
             links[info[12].decode()] = j
             links["joint:" + info[1].decode()] = j
         return links
+
+    def _use_clients(self, k: int) -> None:
+        """Connect (or disconnect) DIRECT clients so that there are k; client 0 is the first one."""
+        while len(self._cids) < k:
+            with quiet_stdout():
+                cid = p.connect(p.DIRECT)
+            if cid < 0:
+                raise RuntimeError("could not connect to pybullet")
+            self._cids.append(cid)
+        while len(self._cids) > k:
+            p.disconnect(physicsClientId=self._cids.pop())
 
     def reset(self, positions: np.ndarray, headings: np.ndarray) -> None:
         """Remove everything and spawn one robot per row of ``positions`` at ``headings``."""
@@ -252,49 +275,57 @@ class BulletWorld(ContactSensing):
                              f"{pos.shape} and {head.shape}")
         if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(head))):
             raise InputError("reset positions and headings must be finite")
-        self._setup_engine()
-        self._anchors: list[int] = []
-        cid = self.client
         n = pos.shape[0]
+        k = 1 if self.gui else client_count(n, self.settings.robots_per_client)
+        self._use_clients(k)
+        self._planes = [self._setup_engine(cid) for cid in self._cids]
+        self._grid = RegionGrid(pos, k) if k > 1 else None
+        owner = self._grid.region(pos) if k > 1 else np.zeros(n, dtype=int)
         quats = yaw_quaternions(head)
         bodies = np.empty(n, dtype=int)
         if self.gui:   # no drawing while loading (much faster with many robots)
-            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=cid)
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 0, physicsClientId=self.client)
+        cids = self._cids
         with quiet_stdout():
-            for k in range(n):
-                bodies[k] = self._load_robot(pos[k, 0], pos[k, 1], quats[k])
+            for i in range(n):
+                bodies[i] = self._load_robot(cids[owner[i]], pos[i, 0], pos[i, 1], quats[i])
         self._bodies = bodies
+        self._owner = owner
         self._n = n
+        self._handovers = 0
+        self._anchors = [[] for _ in cids]
+        self._anchor_bits = [[] for _ in cids]
+        self._ghosts = []
         if n:
-            links = self._link_map(int(bodies[0]))
+            first = cids[owner[0]]
+            links = self._link_map(first, int(bodies[0]))
             try:
                 self._wheel_idx = [links["joint:" + j] for j in self.profile.wheel_joints]
             except KeyError as exc:
                 raise InputError(f"{self._urdf}: joint {exc} not found") from None
-            names = {k: v for k, v in links.items() if not k.startswith("joint:")}
-            groups = island_groups(n, self.settings.island_size)
-            made = [add_island_anchor(cid, g) for g in range(int(groups.max()) + 1)]
-            self._anchors = [body for body, _ in made]
-            bits = [bit for _, bit in made]
-            for b, g in zip(bodies, groups.tolist()):
-                self._configure_robot(int(b), names, bits[g] if g >= 0 else 0)
-                p.setJointMotorControlArray(
-                    int(b), self._wheel_idx, p.VELOCITY_CONTROL, targetVelocities=[0.0, 0.0],
-                    forces=[self.wheel_torque] * 2, physicsClientId=cid)
-            info = p.getDynamicsInfo(int(bodies[0]), -1, physicsClientId=cid)
+            self._links = {k: v for k, v in links.items() if not k.startswith("joint:")}
+            for c, cid in enumerate(cids):
+                mine = np.flatnonzero(owner == c)
+                groups = island_groups(len(mine), self.settings.island_size)
+                made = [add_island_anchor(cid, g) for g in range(int(groups.max(initial=-1)) + 1)]
+                self._anchors[c] = [body for body, _ in made]
+                self._anchor_bits[c] = [bit for _, bit in made]
+                for b, g in zip(bodies[mine].tolist(), groups.tolist()):
+                    self._configure_robot(cid, b, self._anchor_bits[c][g] if g >= 0 else 0)
+            info = p.getDynamicsInfo(int(bodies[0]), -1, physicsClientId=first)
             self._local_inertial_pos = np.asarray(info[3], dtype=float)
             lq = np.asarray(info[4], dtype=float)
             self._local_inertial_inv = np.array([-lq[0], -lq[1], -lq[2], lq[3]])
-        # spawned with the footprint at z = 0: the top of the root's box is the body's top
-        self._body_top = float(p.getAABB(int(bodies[0]), -1, physicsClientId=cid)[1][2]) if n else 0.0
+            # spawned with the footprint at z = 0: the top of the root's box is the body's top
+            self._body_top = float(p.getAABB(int(bodies[0]), -1, physicsClientId=first)[1][2])
+            if k > 1:
+                self._ghosts = [GhostPool(cid, ghost_shape(first, int(bodies[0]), cid)) for cid in cids]
+        else:
+            self._body_top = 0.0
         self._local_inertial_rotated = not np.allclose(self._local_inertial_inv, [0, 0, 0, 1],
                                                        rtol=0.0, atol=1e-15)
         self._local_inertial_offset = bool(np.any(self._local_inertial_pos != 0.0))
-        self._body_list = [int(b) for b in bodies]
-        top = p.getNumBodies(physicsClientId=cid)       # robots, the plane and the island anchors
-        index_of = np.full(max(top, int(bodies.max()) + 1 if n else 0, self._plane + 1), -1, dtype=int)
-        index_of[bodies] = np.arange(n)
-        self._index_of = index_of
+        self._update_members()
         self._steps = 0
         self._frozen = np.zeros(n, dtype=bool)
         self._last_v = np.zeros(n)
@@ -304,7 +335,7 @@ class BulletWorld(ContactSensing):
         self._read_poses()
         if self.gui:
             self._frame_camera(pos)
-            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=cid)
+            p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=self.client)
 
     def _frame_camera(self, pos: np.ndarray) -> None:
         """GUI: look straight down on the box around ``pos`` (plus a margin), all of it in view."""
@@ -366,28 +397,86 @@ class BulletWorld(ContactSensing):
         self._run_physics()
 
     def _send_wheels(self, wl: np.ndarray, wr: np.ndarray) -> None:
-        hold_anchors(self.client, self._anchors)       # once per period, before its physics steps
+        self._hand_over()
+        for cid, anchors in zip(self._cids, self._anchors):   # once per period, before its physics
+            hold_anchors(cid, anchors)
         self._send_wheel_targets(wl, wr)
 
-    def _send_wheel_targets(self, wl: np.ndarray, wr: np.ndarray) -> None:
+    def _send_wheel_targets(self, wl: np.ndarray, wr: np.ndarray, force: np.ndarray | None = None) -> None:
         """Set the wheel motors' target speeds; a robot whose targets did not change is skipped
-        (pybullet keeps a motor's target until it is set again: the same physics)."""
-        cid = self.client
+        (pybullet keeps a motor's target until it is set again: the same physics), unless
+        ``force`` marks it."""
         idx = self._wheel_idx
         forces = [self.wheel_torque, self.wheel_torque]
         vel = p.VELOCITY_CONTROL
         wl = np.asarray(wl, dtype=float)
         wr = np.asarray(wr, dtype=float)
         old_l, old_r = self._sent
-        changed = np.flatnonzero((wl != old_l) | (wr != old_r))
-        if len(changed) == self._n:
-            todo = zip(self._body_list, wl.tolist(), wr.tolist())
+        change = (wl != old_l) | (wr != old_r)
+        if force is not None:
+            change |= force
+        changed = np.flatnonzero(change)
+        if len(self._cids) == 1:
+            cid = self.client
+            if len(changed) == self._n:
+                todo = zip(self._body_list, wl.tolist(), wr.tolist())
+            else:
+                todo = zip(self._bodies[changed].tolist(), wl[changed].tolist(), wr[changed].tolist())
+            for b, a, c in todo:
+                p.setJointMotorControlArray(b, idx, vel, targetVelocities=(a, c), forces=forces,
+                                            physicsClientId=cid)
         else:
-            todo = zip(self._bodies[changed].tolist(), wl[changed].tolist(), wr[changed].tolist())
-        for b, a, c in todo:
-            p.setJointMotorControlArray(b, idx, vel, targetVelocities=(a, c), forces=forces,
-                                        physicsClientId=cid)
+            cids = np.asarray(self._cids)[self._owner[changed]].tolist()
+            for cid, b, a, c in zip(cids, self._bodies[changed].tolist(), wl[changed].tolist(),
+                                    wr[changed].tolist()):
+                p.setJointMotorControlArray(b, idx, vel, targetVelocities=(a, c), forces=forces,
+                                            physicsClientId=cid)
         self._sent = (wl.copy(), wr.copy())
+
+    def _update_members(self) -> None:
+        """Per client: its robots, their bodies and the body -> robot map (after reset, hand-over)."""
+        self._members = [np.flatnonzero(self._owner == c) for c in range(len(self._cids))]
+        self._member_bodies = [self._bodies[m].tolist() for m in self._members]
+        self._body_list = self._bodies.tolist()
+        self._index_of = []
+        for c, (mine, bodies) in enumerate(zip(self._members, self._member_bodies)):
+            top = max([self._planes[c], *bodies, *self._anchors[c]]) + 1
+            index_of = np.full(top, -1, dtype=int)
+            index_of[bodies] = mine
+            self._index_of.append(index_of)
+
+    def _hand_over(self) -> None:
+        """Move robots that left their client's region (by more than handover_margin) to the client
+        of their new region, with their full state; redraw the borders when a client is overfull."""
+        if self._grid is None:
+            return
+        k = len(self._cids)
+        if max(len(m) for m in self._members) > REBALANCE * self._n / k:
+            self._grid = RegionGrid(self._pos, k)
+        owner = self._grid.owners(self._pos, self._owner, self.settings.handover_margin)
+        moving = np.flatnonzero(owner != self._owner)
+        if len(moving) == 0:
+            return
+        for pool in self._ghosts:     # ghosts are placed again by the next period's plan
+            pool.keep_only(set())
+        wheels = self._wheel_idx
+        for i in moving.tolist():
+            old, new = self._cids[self._owner[i]], self._cids[owner[i]]
+            state = capture_state(old, int(self._bodies[i]), wheels)
+            p.removeBody(int(self._bodies[i]), physicsClientId=old)
+            with quiet_stdout():
+                body = self._load_robot(new, 0.0, 0.0, (0.0, 0.0, 0.0, 1.0))
+            bits = self._anchor_bits[owner[i]]
+            self._configure_robot(new, body, bits[-1] if bits else 0)
+            restore_state(new, body, wheels, state)
+            self._bodies[i] = body
+        self._owner = owner
+        self._handovers += len(moving)
+        self._update_members()
+        # the new bodies' motors must get their robots' targets (the caller sends the others)
+        force = np.zeros(self._n, dtype=bool)
+        force[moving] = True
+        self._send_wheel_targets(*self._sent, force=force)
 
     def _kdtree(self) -> cKDTree:
         """A k-d tree on the current positions (shared by U5 and the contact pairs of a step)."""
@@ -397,14 +486,22 @@ class BulletWorld(ContactSensing):
 
     def _per_body(self, get, width: int) -> np.ndarray:
         """(n, width) floats from a per-body pybullet getter that returns two 3- or 4-tuples."""
-        cid = self.client
-        flat = _chain(_chain(get(b, physicsClientId=cid) for b in self._body_list))
-        return np.fromiter(flat, dtype=float, count=width * self._n).reshape(self._n, width)
+        if len(self._cids) == 1:
+            cid = self.client
+            flat = _chain(_chain(get(b, physicsClientId=cid) for b in self._body_list))
+            return np.fromiter(flat, dtype=float, count=width * self._n).reshape(self._n, width)
+        out = np.empty((self._n, width))
+        for cid, mine, bodies in zip(self._cids, self._members, self._member_bodies):
+            if bodies:
+                flat = _chain(_chain(get(b, physicsClientId=cid) for b in bodies))
+                out[mine] = np.fromiter(flat, dtype=float, count=width * len(bodies)).reshape(-1, width)
+        return out
 
     def _read_poses(self) -> None:
         # one flat float array straight from pybullet's ((x, y, z), (qx, qy, qz, qw)) tuples
         st = self._per_body(p.getBasePositionAndOrientation, 7)
         com, q = st[:, :3], st[:, 3:]
+        self._com_quat = q
         # pybullet returns the root's inertial (COM) frame; go back to the base_footprint frame.
         if self._local_inertial_rotated:
             q = quat_mul(q, self._local_inertial_inv)
@@ -488,11 +585,12 @@ class BulletWorld(ContactSensing):
     def close(self) -> None:
         if not self._closed:
             self._closed = True
-            try:
-                with quiet_stdout():   # the GUI prints its shutdown to stdout
-                    p.disconnect(physicsClientId=self.client)
-            except p.error:
-                pass
+            for cid in self._cids:
+                try:
+                    with quiet_stdout():   # the GUI prints its shutdown to stdout
+                        p.disconnect(physicsClientId=cid)
+                except p.error:
+                    pass
 
     def _check_open(self) -> None:
         if self._closed:

@@ -31,67 +31,132 @@ from .bullet_engine import p
 class ContactSensing:
     """The physics loop with contact polling; expects the attributes BulletWorld sets up."""
 
-    def _candidate_pairs(self) -> tuple[list[tuple[int, int, int, int]], np.ndarray]:
-        """Pairs (i, j, body_i, body_j) whose bodies could touch within the next control period,
-        and for each the first physics step (0-based) of the period at which they could.
+    def _candidate_pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pairs (i, j) whose bodies could touch within the next control period, and for each the
+        first physics step (0-based) of the period at which they could; sorted by that step.
 
         A footprint moves at most |v| <= v_max; the margin allows 1.5 v_max per robot (transients,
         pushes), 2 cm of tilt of the body's top edge per robot and 1 cm of slack. After s physics
         steps of h each, two robots at centre distance d can touch only if
         d <= 2 r_body + 2 (1.5 v_max s h + 0.02) + 0.01; s = substeps is the period's reach.
         """
+        none = np.zeros(0, dtype=int)
         if self._n < 2:
-            return [], np.zeros(0, dtype=int)
+            return none, none, none
         r = self.profile.r_body
         slack = 2.0 * r + 2.0 * 0.02 + 0.01
         reach = slack + 2.0 * 1.5 * self.profile.v_max * self.dt
         ij = self._kdtree().query_pairs(reach, output_type="ndarray")
         if len(ij) == 0:
-            return [], np.zeros(0, dtype=int)
+            return none, none, none
         i, j = ij[:, 0], ij[:, 1]
         if len(ij) <= 8:
             # a few pairs: polling them from the first step costs less than working out when
-            first = np.zeros(len(ij), dtype=int)
-        else:
-            x, y = self._pos[:, 0], self._pos[:, 1]
-            dx, dy = x[j] - x[i], y[j] - y[i]
-            d = np.sqrt(dx * dx + dy * dy)
-            per_step = 2.0 * 1.5 * self.profile.v_max / self.physics_hz
-            # first s with d <= slack + s per_step, less one step of slack; 0-based step s - 1
-            first = np.clip(np.ceil((d - slack) / per_step).astype(int) - 2, 0, self.substeps - 1)
-            order = np.argsort(first, kind="stable")
-            i, j, first = i[order], j[order], first[order]
+            return i, j, np.zeros(len(ij), dtype=int)
+        x, y = self._pos[:, 0], self._pos[:, 1]
+        dx, dy = x[j] - x[i], y[j] - y[i]
+        d = np.sqrt(dx * dx + dy * dy)
+        per_step = 2.0 * 1.5 * self.profile.v_max / self.physics_hz
+        # first s with d <= slack + s per_step, less one step of slack; 0-based step s - 1
+        first = np.clip(np.ceil((d - slack) / per_step).astype(int) - 2, 0, self.substeps - 1)
+        order = np.argsort(first, kind="stable")
+        return i[order], j[order], first[order]
+
+    def _plan_period(self) -> tuple[list[tuple[int, int, int, int, int]], np.ndarray, list[tuple]]:
+        """The pair queries (i, j, body a, body b, client) of the period with their first steps,
+        and the ghosts to place (first step, source client, source body, client, ghost, robot).
+
+        A pair in one client is queried there; a pair across clients is queried in the client of
+        i, with the ghost of j. Each robot of such a pair gets a ghost in the other's client from
+        the pair's first step on (bullet_regions.GhostPool).
+        """
+        i, j, first = self._candidate_pairs()
         b = self._bodies
-        return list(zip(i.tolist(), j.tolist(), b[i].tolist(), b[j].tolist())), first
+        if len(self._cids) == 1:
+            cid = self.client
+            return [(a, c, x, y, cid) for a, c, x, y in zip(i.tolist(), j.tolist(), b[i].tolist(),
+                                                            b[j].tolist())], first, []
+        own, k = self._owner, len(self._cids)
+        cross = own[i] != own[j]
+        # every (robot, client) that needs a ghost, with the earliest step it is needed from
+        robot = np.concatenate([j[cross], i[cross]])
+        where = np.concatenate([own[i[cross]], own[j[cross]]])
+        start = np.concatenate([first[cross], first[cross]])
+        key = robot * k + where
+        order = np.lexsort((start, key))
+        key, start = key[order], start[order]
+        head = np.ones(len(key), dtype=bool)
+        head[1:] = key[1:] != key[:-1]
+        key, start = key[head], start[head]
+        robot, where = np.divmod(key, k)
+        needs: list[dict[int, int]] = [{} for _ in range(k)]
+        for r, c, s0 in zip(robot.tolist(), where.tolist(), start.tolist()):
+            needs[c][r] = s0
+        ghosts = []
+        cids = self._cids
+        for c, pool in enumerate(self._ghosts):
+            for s0, r, ghost in pool.plan(needs[c]):
+                ghosts.append((s0, cids[own[r]], int(b[r]), pool.cid, ghost, r))
+        ghosts.sort(key=lambda g: g[0])
+        pairs = []
+        of = [pool.of for pool in self._ghosts]
+        for a, c, x, y, ca, cc in zip(i.tolist(), j.tolist(), b[i].tolist(), b[j].tolist(),
+                                      own[i].tolist(), own[j].tolist()):
+            pairs.append((a, c, x, y if ca == cc else of[ca][c], cids[ca]))
+        return pairs, first, ghosts
+
+    def _place_ghosts(self, ghosts: list[tuple], step: int) -> None:
+        """Put each ghost where its robot is now (before a physics step)."""
+        reset = p.resetBasePositionAndOrientation
+        if step == 0:      # the poses read at the end of the last period
+            com, q = self._com_pos, self._com_quat
+            for _, _, _, cid, ghost, r in ghosts:
+                reset(ghost, com[r].tolist(), q[r].tolist(), physicsClientId=cid)
+            return
+        get = p.getBasePositionAndOrientation
+        for _, src, body, cid, ghost, _ in ghosts:
+            pos, orn = get(body, physicsClientId=src)
+            reset(ghost, pos, orn, physicsClientId=cid)
 
     def _run_physics(self) -> None:
         """Run one control period of physics steps, sensing contacts, then read the poses."""
-        cid = self.client
+        cids = self._cids
         seen: dict[tuple[int, int], int] = {}
         mode = self.settings.contact_polling
-        pairs: list[tuple[int, int, int, int]] = []
+        pairs: list[tuple[int, int, int, int, int]] = []
         first = np.zeros(0, dtype=int)
+        ghosts: list[tuple] = []
         use_global_each_step = mode == "physics-global"
         last = self.substeps - 1
+        if mode == "physics" or len(cids) > 1:
+            pairs, first, ghosts = self._plan_period()
         if mode == "physics":
-            pairs, first = self._candidate_pairs()
-            # Measured: a pair query costs about (2 + 0.035 n) us, the global query about 9 n us
-            # (it returns every ground contact too). Use whichever is cheaper.
+            # Measured: a pair query costs about (2 + 0.035 m) us in a client of m robots, the
+            # global query about 9 m us (it returns every ground contact too). Use the cheaper.
             n = self._n
             queries = len(pairs) * self.substeps - int(first.sum())
-            if queries * (2.0 + 0.035 * n) > 9.0 * n * self.substeps:
+            if queries * (2.0 + 0.035 * n / len(cids)) > 9.0 * n * self.substeps:
                 use_global_each_step = True
-                pairs = []
+        if mode != "physics" or use_global_each_step:
+            pairs = []
         first_list = first.tolist()
         step_sim = p.stepSimulation
         get = p.getContactPoints
         tol = self.settings.contact_tolerance
-        active: list[tuple[int, int, int, int]] = []
+        active: list[tuple[int, int, int, int, int]] = []
+        placed: list[tuple] = []
         nxt, m = 0, len(pairs)
+        nxt_ghost = 0
         step0 = self._steps + 1
         polled = mode != "control" and not use_global_each_step
         for k in range(self.substeps):
-            step_sim(physicsClientId=cid)
+            while nxt_ghost < len(ghosts) and ghosts[nxt_ghost][0] <= k:
+                placed.append(ghosts[nxt_ghost])
+                nxt_ghost += 1
+            if placed:
+                self._place_ghosts(placed, k)
+            for cid in cids:
+                step_sim(physicsClientId=cid)
             if use_global_each_step:
                 self._poll_contacts(seen, step0 + k)
                 continue
@@ -105,7 +170,7 @@ class ContactSensing:
             if active:
                 keep = []
                 for pair in active:
-                    for pt in get(pair[2], pair[3], physicsClientId=cid):
+                    for pt in get(pair[2], pair[3], physicsClientId=pair[4]):
                         if pt[8] <= tol:
                             seen[(pair[0], pair[1])] = step0 + k
                             break
@@ -118,9 +183,19 @@ class ContactSensing:
             # one global query after the last step: every touching pair ("control"), or the
             # safety net for a robot that broke the assumptions behind the candidate pairs
             self._poll_contacts(seen, step0 + last)
+            if len(cids) > 1:
+                self._check_across_clients(seen, step0 + last)
         self._steps += self.substeps
         h = 1.0 / self.physics_hz
         self._contacts = [Contact(t=s * h, i=i, j=j) for (i, j), s in sorted(seen.items())]
+
+    def _lean(self) -> np.ndarray:
+        """How far each body's top edge leans out beyond r_body: body_top sin(tilt)."""
+        # sin(tilt) from the z component of the body's up axis, 1 - 2 (qx^2 + qy^2) (1 if upside down)
+        qx, qy = self._quat[:, 0], self._quat[:, 1]
+        up_z = 1.0 - 2.0 * (qx * qx + qy * qy)
+        sin_tilt = np.where(up_z > 0.0, np.sqrt(np.maximum(1.0 - up_z * up_z, 0.0)), 1.0)
+        return self._body_top * sin_tilt
 
     def _outside_candidate_bounds(self, start: np.ndarray) -> bool:
         """Whether, at the end of a period, a pair outside the candidate list could be touching.
@@ -136,27 +211,48 @@ class ContactSensing:
         allowance = 1.5 * self.profile.v_max * (self.dt - 1.0 / self.physics_hz) + 0.02
         dx, dy = self._pos[:, 0] - start[:, 0], self._pos[:, 1] - start[:, 1]
         travel = np.sqrt(dx * dx + dy * dy)
-        # sin(tilt) from the z component of the body's up axis, 1 - 2 (qx^2 + qy^2) (1 if upside down)
-        qx, qy = self._quat[:, 0], self._quat[:, 1]
-        up_z = 1.0 - 2.0 * (qx * qx + qy * qy)
-        sin_tilt = np.where(up_z > 0.0, np.sqrt(np.maximum(1.0 - up_z * up_z, 0.0)), 1.0)
-        return bool(np.any(travel + self._body_top * sin_tilt > allowance))
+        return bool(np.any(travel + self._lean() > allowance))
+
+    def _check_across_clients(self, seen: dict[tuple[int, int], int], step: int) -> None:
+        """Safety net across clients: every pair in different clients whose bodies could touch
+        now (centre distance <= 2 (r_body + lean) + 1 cm) is checked exactly, with the ghost of j
+        placed at j's pose in i's client (``getClosestPoints``, nothing stepped)."""
+        reach = 2.0 * (self.profile.r_body + float(self._lean().max())) + 0.01
+        ij = self._kdtree().query_pairs(reach, output_type="ndarray")
+        own = self._owner
+        tol = self.settings.contact_tolerance
+        for i, j in ij[own[ij[:, 0]] != own[ij[:, 1]]].tolist():
+            if (i, j) in seen:
+                continue
+            pool = self._ghosts[own[i]]
+            ghost = pool.take(j)
+            p.resetBasePositionAndOrientation(ghost, self._com_pos[j].tolist(), self._com_quat[j].tolist(),
+                                              physicsClientId=pool.cid)
+            if p.getClosestPoints(int(self._bodies[i]), ghost, tol, physicsClientId=pool.cid):
+                seen[(i, j)] = step
 
     def _poll_contacts(self, seen: dict[tuple[int, int], int], step: int) -> None:
-        plane = self._plane
+        """One global contact query per client, filtered to robot-robot (and robot-ghost) pairs."""
         tol = self.settings.contact_tolerance
-        pts = p.getContactPoints(physicsClientId=self.client)
-        if not pts:
-            return
-        index_of = self._index_of
-        # nearly all points are wheels and casters on the ground: drop them first
-        for pt in [pt for pt in pts if pt[2] != plane and pt[1] != plane and pt[8] <= tol]:
-            a, b = pt[1], pt[2]
-            if a == b:
+        for c, cid in enumerate(self._cids):
+            pts = p.getContactPoints(physicsClientId=cid)
+            if not pts:
                 continue
-            i, j = int(index_of[a]), int(index_of[b])
-            if i < 0 or j < 0:
-                continue
-            key = (i, j) if i < j else (j, i)
-            if key not in seen:
-                seen[key] = step
+            plane = self._planes[c]
+            index_of = self._index_of[c]
+            top = len(index_of)
+            ghost_of = self._ghosts[c].robot if self._ghosts else {}
+            # nearly all points are wheels and casters on the ground: drop them first
+            for pt in [pt for pt in pts if pt[2] != plane and pt[1] != plane and pt[8] <= tol]:
+                a, b = pt[1], pt[2]
+                if a == b:
+                    continue
+                i = int(index_of[a]) if a < top else -1
+                j = int(index_of[b]) if b < top else -1
+                i = ghost_of.get(a, -1) if i < 0 else i
+                j = ghost_of.get(b, -1) if j < 0 else j
+                if i < 0 or j < 0 or i == j:
+                    continue
+                key = (i, j) if i < j else (j, i)
+                if key not in seen:
+                    seen[key] = step
