@@ -428,6 +428,10 @@ def test_gui_world_runs_and_matches_headless():
     ({"contact_breaking_threshold": 5.0}, "bullet.contact_breaking_threshold"),
     ({"solver_iteratons": 5}, "solver_iterations"),          # misspelt: did you mean
     ({"island_size": 1.5}, "bullet.island_size"),
+    ({"robots_per_client": -1}, "bullet.robots_per_client"),
+    ({"robots_per_client": 2.5}, "bullet.robots_per_client"),
+    ({"handover_margin": -0.1}, "bullet.handover_margin"),
+    ({"handover_margin": float("nan")}, "bullet.handover_margin"),
 ])
 def test_out_of_range_options_name_their_key(options, key):
     with pytest.raises(InputError, match=key.replace(".", r"\.")):

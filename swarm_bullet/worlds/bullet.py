@@ -150,6 +150,7 @@ class BulletWorld(ContactSensing):
         self._ghosts: list[GhostPool] = []
         self._anchor_bits: list[list[int]] = []
         self._handovers = 0
+        self._rebalances = 0
         self._n = 0
         self._bodies = np.zeros(0, dtype=int)  # each robot's body id in its own client
         self._index_of: list[np.ndarray] = []  # per client: body id -> robot index (-1: none)
@@ -293,6 +294,7 @@ class BulletWorld(ContactSensing):
         self._owner = owner
         self._n = n
         self._handovers = 0
+        self._rebalances = 0
         self._anchors = [[] for _ in cids]
         self._anchor_bits = [[] for _ in cids]
         self._ghosts = []
@@ -453,6 +455,7 @@ class BulletWorld(ContactSensing):
         k = len(self._cids)
         if max(len(m) for m in self._members) > REBALANCE * self._n / k:
             self._grid = RegionGrid(self._pos, k)
+            self._rebalances += 1
         owner = self._grid.owners(self._pos, self._owner, self.settings.handover_margin)
         moving = np.flatnonzero(owner != self._owner)
         if len(moving) == 0:

@@ -162,6 +162,7 @@ class GhostPool:
         """The ghost of ``robot`` in this client (made or taken from the parked ones)."""
         ghost = self.of.get(robot)
         if ghost is not None:
+            self.placed.add(ghost)
             return ghost
         if self.free:
             ghost = self.free.pop()
@@ -188,9 +189,10 @@ class GhostPool:
         self.keep_only(needs)
         out = []
         for robot, start in needs.items():
-            ghost = self.take(robot)
-            if start > 0 and ghost in self.placed:
+            ghost = self.of.get(robot)
+            if ghost is not None and start > 0 and ghost in self.placed:
                 self._park(ghost)
+            ghost = self.take(robot)          # marked placed: the caller places it at `start`
             out.append((start, robot, ghost))
         return out
 
