@@ -18,6 +18,8 @@ Scenarios:
 - ``drive-<profile>``: each robot profile driving straight, turning in place and on an arc, by
   wheel speeds: tracking errors (achieved / commanded - 1) and final poses.
 - ``frozen-pushed``: a frozen robot pushed by another, U5 off: how far it moved, contacts, poses.
+- ``border-head-on``: two paper-sim robots in pybullet clients of their own, driven at each other
+  so that they meet on the border between their regions: contact events, poses.
 
 Tolerances (the same for every scenario): positions 5 mm, headings 0.01 rad, M2 0.25 s,
 tracking errors 0.005 (half a percentage point), contact events as (pair, control period) exactly
@@ -182,6 +184,24 @@ def scenario_frozen_pushed() -> dict:
         return {"frozen.pushed_m": round(pushed, 6), **_contact_events(events), **_poses(w)}
 
 
+def scenario_border_head_on() -> dict:
+    """Two paper-sim robots in pybullet clients of their own (robots_per_client = 1), driven at
+    each other by wheel speeds, U5 off: they meet on the border between the two regions, so their
+    contact is seen and felt through the ghosts (worlds/bullet_regions.py)."""
+    from .robots import robot_profile
+
+    prof = robot_profile("paper-sim")
+    w_speed = 0.5 * prof.v_max / prof.wheel_radius
+    events = []
+    with _world(prof.name, safety_limit=False, robots_per_client=1) as w:
+        w.reset(np.array([[0.0, -0.6], [0.0, 0.6]]), np.array([math.pi / 2, -math.pi / 2]))
+        clients = len(set(w._owner.tolist()))
+        for k in range(15):
+            w.step_wheels(w_speed, w_speed)
+            events += [(k, c) for c in w.contacts()]
+        return {"clients": clients, **_contact_events(events), **_poses(w)}
+
+
 SCENARIOS: dict[str, Callable[[], dict]] = {
     "ral": scenario_ral,
     "head-on-pair": scenario_head_on_pair,
@@ -189,6 +209,7 @@ SCENARIOS: dict[str, Callable[[], dict]] = {
     "drive-turtlebot3-burger": lambda: _drive("turtlebot3-burger"),
     "drive-paper-sim": lambda: _drive("paper-sim"),
     "frozen-pushed": scenario_frozen_pushed,
+    "border-head-on": scenario_border_head_on,
 }
 
 

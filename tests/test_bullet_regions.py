@@ -131,3 +131,20 @@ def test_ghost_pool_parks_what_is_not_needed_yet_or_any_more():
             assert pool.plan({}) == [] and where(ghost) == PARK and pool.free == [ghost]
     finally:
         p.disconnect(cid)
+
+
+def test_overfull_client_redraws_the_borders_and_reset_starts_afresh():
+    with BulletWorld(PAPER, dt=0.1, robots_per_client=3) as w:
+        # 12 robots in four 3-robot regions; then all drive to the -x, -y corner
+        pos = np.stack(np.divmod(np.arange(12), 4), axis=1) * 1.2 + 0.01 * np.arange(12)[:, None]
+        w.reset(pos, np.full(12, -3 * np.pi / 4))
+        assert len(w._cids) == 4 and sorted(len(m) for m in w._members) == [3, 3, 3, 3]
+        for _ in range(25):
+            w.step(np.tile([-0.7, -0.7], (12, 1)))
+            assert max(len(m) for m in w._members) <= 2 * 3 + 12 // 2   # redrawn before it grows on
+        assert w._rebalances >= 1 and w._handovers > 0
+        assert w.contacts() == [] and np.all(np.isfinite(w.positions))
+        w.reset(np.array([[0.0, 0.0], [1.0, 0.0]]), np.zeros(2))    # fewer robots: one client
+        assert len(w._cids) == 1 and w._ghosts == [] and w.n == 2
+        w.step(np.array([[0.3, 0.0], [0.3, 0.0]]))
+        assert np.all(w.positions[:, 0] > [0.0, 1.0])

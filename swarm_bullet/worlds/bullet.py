@@ -8,6 +8,10 @@ steps are run. Poses are then read back from pybullet; the reported position is 
 of its footprint circle), not the centre of mass that pybullet returns. Contact sensing is in
 `bullet_contacts`, the options (`BulletSettings`) in `bullet_engine`.
 
+With more than ``robots_per_client`` robots the world runs several pybullet clients, each owning
+one region of the plane (`bullet_regions`): robots are handed over between them at region borders
+with their full state, and contacts across a border are seen (and felt) through ghost bodies.
+
 A robot whose wheel targets did not change is not sent them again (pybullet keeps a motor's
 target until it is set again: the same physics).
 
@@ -16,9 +20,11 @@ figures and the profile behind them):
 
 - 100 Hz physics and 10 solver iterations (pybullet's defaults are 240 Hz and 50).
 - no cone friction; ``solver_batch`` (Bullet's minimumSolverIslandSize) 1024.
-- optional island anchors (``island_size`` robots per Bullet simulation island, off by default;
-  `bullet_engine.add_island_anchor`): Bullet scans its whole list of joint motors once per island
-  and physics step, and each robot is an island of its own, a cost of order n^2.
+- one pybullet client per ``robots_per_client`` robots (50): Bullet scans its whole list of joint
+  motors once per island and physics step, and each robot is an island of its own, a cost of
+  order (robots per client)^2.
+- optional island anchors (``island_size`` robots per Bullet simulation island in each client, off
+  by default; `bullet_engine.add_island_anchor`), the other way around the same scan.
 - ``contactProcessingThreshold=0`` on every link. A positive body threshold (speculative
   contacts) made head-on paper-sim robots bounce apart, and it did not reduce tipping.
 - implicit cylinders (``URDF_USE_IMPLICIT_CYLINDER``): pybullet otherwise turns a URDF cylinder
@@ -80,7 +86,7 @@ class BulletWorld(ContactSensing):
     pybullet), ``tilts()`` (angle between each robot's up axis and the vertical),
     ``freeze(mask)`` (frozen robots are held still by their wheel motors), ``step_wheels``
     (drive by wheel speeds directly, for tests and tuning), ``heights()``, ``k_omega``,
-    ``client`` (the pybullet client id).
+    ``client`` (the first pybullet client's id: the only one up to ``robots_per_client`` robots).
 
     Options: ``settings`` (a `BulletSettings`) and/or its fields as keywords (``physics_hz=100``,
     ``k_omega=None`` (the transform's default 1 / (v_max dt), see `swarm_bullet.diff_drive`),
@@ -142,6 +148,10 @@ class BulletWorld(ContactSensing):
             raise RuntimeError("could not connect to pybullet")
         self._closed = False
         self._cids = [self.client]             # one pybullet client per region (bullet_regions)
+        self._clear_state()
+
+    def _clear_state(self) -> None:
+        """The per-robot and per-client state of an empty world."""
         self._planes: list[int] = []
         self._grid: RegionGrid | None = None
         self._owner = np.zeros(0, dtype=int)   # the client (index into _cids) of each robot
@@ -453,7 +463,7 @@ class BulletWorld(ContactSensing):
         if self._grid is None:
             return
         k = len(self._cids)
-        if max(len(m) for m in self._members) > REBALANCE * self._n / k:
+        if max(len(m) for m in self._members) > REBALANCE * self.settings.robots_per_client:
             self._grid = RegionGrid(self._pos, k)
             self._rebalances += 1
         owner = self._grid.owners(self._pos, self._owner, self.settings.handover_margin)

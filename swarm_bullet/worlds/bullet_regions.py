@@ -9,7 +9,8 @@ The plane is split like a k-d tree: the robots' x coordinates into ``columns`` o
 then each column's y coordinates into ``rows`` of equal counts (`RegionGrid`). A robot belongs to
 the client of its region, with hysteresis: it is handed over only once it is ``handover_margin``
 beyond its owner's region, so a robot on a border does not bounce. When a client holds more than
-REBALANCE times its share, the borders are drawn again from the current positions.
+REBALANCE times ``robots_per_client`` robots, the borders are drawn again from the current
+positions.
 
 A robot is handed over with its full state (`capture_state`, `restore_state`): base pose and
 velocity, wheel joint angles and speeds; its motor targets are sent again by the world.
@@ -32,7 +33,7 @@ import numpy as np
 
 from .bullet_engine import BODY, p
 
-REBALANCE = 2.0          # redraw the borders when a client holds more than this times n / k robots
+REBALANCE = 2.0          # redraw the borders when a client holds more than this times its share
 PARK = 1.0e4             # m: where unused ghosts wait (x), one metre apart (y)
 
 
