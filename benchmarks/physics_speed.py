@@ -19,10 +19,11 @@ two real-time factors (this / baseline; median and per pair of runs). On a share
 single RTF figures swing by +-30%, the ratio much less.
 
 ``--formation`` times a real formation run instead: `swarm_bullet.runner.run_scenario` on the
-Fig. 5 star scenario (paper-sim robot, start "around") in the bullet world, once with a stage
-timeout of T1 and once with T2 simulated seconds (``--timeouts``). Loading, the first steps and
-the run's set-up cancel in the difference: cost = (wall(T2) - wall(T1)) / (sim(T2) - sim(T1)),
-and RTF = 1 / cost. With ``--baseline`` both trees run the same scenario alternately.
+Fig. 5 star scenario (paper-sim robot, start "around") in the bullet world with a stage timeout of
+T2 simulated seconds (``--timeouts T1 T2``). The clock is read after every world step: cost = CPU
+s of this process from the first step at or after T1 to the last step, over the simulated time
+between them, so loading, the first steps and the run's final metrics are left out; RTF =
+1 / cost. With ``--baseline`` both trees run the same scenario alternately.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import json
 import os
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -112,29 +114,56 @@ def _scenario_api(impl_pkg):
     return scenario.load_scenario, runner.run_scenario, Path(impl_pkg.__file__).resolve().parents[1]
 
 
+@contextmanager
+def step_clock(world_cls, mark: float):
+    """Record (simulated time, CPU s) after the first world step at or after `mark` and after the
+    last one, while the block runs (wraps ``world_cls.step``)."""
+    orig = world_cls.step
+    rec: dict = {}
+
+    def step(self, velocities):
+        orig(self, velocities)
+        t, c = self.time, time.process_time()
+        if "t0" not in rec and t >= mark - 1e-9:
+            rec["t0"], rec["c0"] = t, c
+        rec["t1"], rec["c1"] = t, c
+
+    world_cls.step = step
+    try:
+        yield rec
+    finally:
+        world_cls.step = orig
+
+
 def formation_run(n: int, timeout: float, impl_pkg=None, shape: str = "star", seed: int = 0,
-                  options: dict | None = None) -> dict:
-    """One formation run through run_scenario in the bullet world: wall time, simulated time, contacts."""
+                  options: dict | None = None, mark: float = 0.0) -> dict:
+    """One formation run through run_scenario in the bullet world: wall time, simulated time,
+    contacts, and the CPU cost per simulated second of the steps from `mark` on."""
     from dataclasses import replace
 
     load, run, root = _scenario_api(impl_pkg)
+    world_cls = importlib.import_module(
+        ("swarm_bullet" if impl_pkg is None else impl_pkg.__name__) + ".worlds.bullet").BulletWorld
     sc = load(root / "scenarios" / "fig5_star.toml", seed=seed)
     stage = replace(sc.stages[0], shape=shape, timeout=timeout)
     sc = replace(sc, world="bullet", n=n, stages=(stage,), record_every=1e9,
                  bullet=dict(options or {}), name=f"speed-{shape}-{n}")
     t0, c0 = time.perf_counter(), time.process_time()
-    summary, _ = run(sc, progress=False)
+    with step_clock(world_cls, mark) as clock:
+        summary, _ = run(sc, progress=False)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     st = summary["stages"][0]
+    span = clock.get("t1", 0.0) - clock.get("t0", 0.0)
+    cost = (clock["c1"] - clock["c0"]) / span if span > 0 else float("nan")
     return {"wall_s": wall, "cpu_s": cpu, "sim_s": st["sim_time_s"], "contacts": st["robot_contacts"],
-            "converged": st["converged"]}
+            "converged": st["converged"], "cost": cost, "span_s": span}
 
 
 def formation_speed(ns, timeouts, repeat, base_pkg, options) -> list[dict]:
-    """Cost per simulated second of a formation run, by the difference of two stage timeouts."""
+    """Cost per simulated second of a formation run, from the steps between the two timeouts."""
     t1, t2 = timeouts
     rows = []
-    print(f"formation runs (star, paper-sim, start around), stage timeouts {t1:g} s and {t2:g} s")
+    print(f"formation runs (star, paper-sim, start around), stage timeout {t2:g} s, timed from {t1:g} s")
     print("cost = CPU s of this process per simulated s; RTF = 1 / cost")
     print(f"{'n':>5} {'cost s/sim s':>12} {'RTF':>7} {'ms/robot/sim s':>14} {'setup s':>8} {'contacts':>8}"
           f"{'  baseline cost   speed-up' if base_pkg else ''}")
@@ -144,19 +173,13 @@ def formation_speed(ns, timeouts, repeat, base_pkg, options) -> list[dict]:
         mine, theirs = [], []
         for _ in range(max(1, repeat)):
             for impl, out in ((base_pkg, theirs), (None, mine)) if base_pkg else ((None, mine),):
-                a = formation_run(n, t1, impl, options=options if impl is None else None)
-                b = formation_run(n, t2, impl, options=options if impl is None else None)
-                span = max(b["sim_s"] - a["sim_s"], 1e-9)
-                # CPU time of this process (steadier than wall time on a shared machine)
-                cost = (b["cpu_s"] - a["cpu_s"]) / span
-                out.append({"cost": cost, "wall_cost": (b["wall_s"] - a["wall_s"]) / span,
-                            "setup_s": a["cpu_s"] - cost * a["sim_s"],
+                b = formation_run(n, t2, impl, options=options if impl is None else None, mark=t1)
+                out.append({"cost": b["cost"], "setup_s": b["cpu_s"] - b["cost"] * b["span_s"],
                             "contacts": b["contacts"], "converged": b["converged"]})
         cost = float(np.median([r["cost"] for r in mine]))
         row = {"n": n, "cost_s_per_sim_s": cost, "rtf": 1.0 / cost, "cost_per_robot_ms": 1e3 * cost / n,
                "setup_s": float(np.median([r["setup_s"] for r in mine])),
-               "contacts": mine[-1]["contacts"], "costs": [r["cost"] for r in mine],
-               "wall_costs": [r["wall_cost"] for r in mine]}
+               "contacts": mine[-1]["contacts"], "costs": [r["cost"] for r in mine]}
         extra = ""
         if base_pkg:
             bcost = float(np.median([r["cost"] for r in theirs]))

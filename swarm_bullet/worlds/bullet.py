@@ -52,7 +52,7 @@ from ..robots import RobotProfile
 from ..diff_drive import UnicycleParams, drive_commands
 from .base import Contact
 from .bullet_contacts import ContactSensing
-from .bullet_regions import RegionGrid, capture_state, client_count, ghost_shape, GhostPool, restore_state, REBALANCE
+from .bullet_regions import REBALANCE, GhostPool, RegionGrid, capture_state, client_count, ghost_shape, restore_state
 from .bullet_engine import (
     ANCHOR,
     BODY,
