@@ -20,7 +20,7 @@ figures and the profile behind them):
 
 - 100 Hz physics and 10 solver iterations (pybullet's defaults are 240 Hz and 50).
 - no cone friction; ``solver_batch`` (Bullet's minimumSolverIslandSize) 1024.
-- one pybullet client per ``robots_per_client`` robots (50): Bullet scans its whole list of joint
+- one pybullet client per ``robots_per_client`` robots (100): Bullet scans its whole list of joint
   motors once per island and physics step, and each robot is an island of its own, a cost of
   order (robots per client)^2.
 - optional island anchors (``island_size`` robots per Bullet simulation island in each client, off
