@@ -98,6 +98,7 @@ class BulletSettings:
     # default: 1.7x faster stepping at n = 1000 with random commands, but only 1.07-1.15x on a
     # formation run, and the changed solver order moved trajectories (a dna trial at n = 275 that
     # has no contact without anchors had one with them); docs/physics.md.
+    # With several clients (robots_per_client) the groups are made per client.
     island_size: int = rule(0, lo=0, hi=1_000_000, help="robots per solver island (0: one per robot)")
     # Robots per pybullet client (0: one client for all). Each client owns one region of the plane
     # (bullet_regions): Bullet's per-island scan of the joint motors costs (robots per client)^2.
