@@ -74,6 +74,8 @@ SCENARIO_CASES = [
     ("bullet dt not whole steps", _edit("world = \"kinematic\"", "world = \"bullet\"") + "[bullet]\nphysics_hz = 33\n",
      "whole number of physics steps"),
     ("bullet unknown option", GOOD + "[bullet]\nphysic_hz = 100\n", "did you mean 'physics_hz'"),
+    ("bullet robots_per_client negative", GOOD + "[bullet]\nrobots_per_client = -1\n", "bullet.robots_per_client must be >= 0"),
+    ("bullet handover_margin negative", GOOD + "[bullet]\nhandover_margin = -0.5\n", "bullet.handover_margin must be >= 0"),
     ("not TOML", "name = \n", "not valid TOML"),
     ("nested too deep", "a = " + "[" * 3000 + "]" * 3000 + "\n", "bad.toml"),
     ("not UTF-8", None, "not UTF-8"),
