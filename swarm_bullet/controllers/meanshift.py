@@ -48,6 +48,7 @@ from ..errors import InputError
 from ..validation import check_value, rule
 from .base import ControllerSpec, Sensed, make_params_for
 from .meanshift_density import LivePairs, live_pairs, local_density, weight
+from .meanshift_radio import approach_unheard
 from .meanshift_tables import NeighbourPairs, first_where
 from .meanshift_vacancy import (
     VacancyReports,
@@ -139,6 +140,9 @@ class MeanShiftParams:
     capture_unique: bool = rule(True, help="a robot captures only a target it is the nearest robot to")
     # ties to the lower index (nearest_holder): two robots equally near one target otherwise both capture it
     # and hold each other at the equilibrium of the pull and the avoidance (16)
+    earshot_speed: float = rule(1.0, lo=0.0, help="m/s; a waiting robot moves toward its nearest target while it "
+                                "cannot hear that target's holder (a radio shorter than r_s); 0 = off")
+    # meanshift_radio.approach_unheard: with the radio as long as r_s every sensed robot is heard and it never acts
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
 
@@ -185,7 +189,7 @@ class MeanShiftParams:
                        target_margin=0.0, capture_priority=False, vacancy_queue=False,
                        vacancy_guidance=False, vacancy_memory=False, escape_yields=False, vacancy_skip_seen=False,
                        shift_follow=False, capture_gain=0.0, capture_unique=False,
-                       shift_angle=0.0)
+                       shift_angle=0.0, earshot_speed=0.0)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -532,6 +536,9 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p)
         stuck = (has_targets & ~positive) | (outside if p.vacancy_guidance else False)
         escape = vacancy_escape(P, reports, stuck, state, heard, n, p)
+        if p.earshot_speed > 0 and sensed.comm_range is not None:
+            waiting = has_targets & ~positive & ~np.isfinite(reports.at_z.real)
+            escape += approach_unheard(P, Q, waiting, nb, sensed.comm_range, state.target_tree, p.earshot_speed)
     escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
     if p.escape_yields and escaping.any():
         escape = yield_to_capturers(escape, escaping, heard, state.capturing, n, p)
