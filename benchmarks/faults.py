@@ -8,7 +8,8 @@
 Conditions (the stated values): latency 0.3 s; clock jitter 0.2; radio range 1.5 m (1.5 x the 1 m target spacing: the shortest the scenario layer accepts); bursty loss
 (20 % loss, mean burst 5 cycles); a 3 cm localisation bias; 5 robots rebooting at t = 12 s; then all
 of these at once. Prints converged / trials, median M2 and its ratio to fault-free, the smallest
-distance between two robots, per shape and condition.
+distance between two robots, per shape and condition. Under a bias the law is told the fixes' known
+error (`params.localisation_margin` = the bias; without it bodies overlap by up to 2 x the bias).
 
 Then the paper's experiment, R -> A -> L with 10 TurtleBot3 Burgers in the bullet world
 (scenarios/ral.toml), under the experiment's own conditions: 10 Hz control, 0.1 s latency, 5 mm
@@ -43,18 +44,25 @@ CONDITIONS["all together"] = {k: v for c in CONDITIONS.values() for k, v in c.it
 # the radio range is the one condition the law does not survive (a robot must hear all it senses):
 # this row shows what the others cost together
 CONDITIONS["all but the radio"] = {k: v for k, v in CONDITIONS["all together"].items() if k != "comm_range"}
+#: with a localisation bias b the robots are told it (params.localisation_margin = b): the pairwise bound then
+#: keeps 2 b more air between two bodies as sensed, which covers the pair's error (each fix off by up to b)
+LOCALISATION_RULE = "params.localisation_margin = faults.localisation_bias"
 EXPERIMENT = {"latency": 0.1, "localisation_noise": 0.005, "clock_jitter": 0.2}
 
 
 def _trial(job):
-    shape, condition, world, n, seed, timeout = job
+    shape, condition, world, n, seed, timeout, overrides = job
     from swarm_bullet.faults import parse_faults
     from swarm_bullet.runner import run_scenario
     from swarm_bullet.scenario import load_scenario
 
     sc = load_scenario("fig5_star.toml", seed=seed)
     faults = parse_faults(CONDITIONS[condition], n, "benchmarks/faults.py")
-    sc = replace(sc, world=world, n=n, record_every=1e9, faults=faults, name=f"{shape}-{condition}",
+    params = dict(sc.params)
+    if faults.localisation_bias > 0:                # the law is told the fixes' known error (LOCALISATION_RULE)
+        params["localisation_margin"] = faults.localisation_bias
+    params.update(overrides)
+    sc = replace(sc, world=world, n=n, record_every=1e9, faults=faults, name=f"{shape}-{condition}", params=params,
                  stages=(replace(sc.stages[0], shape=shape, timeout=timeout),))
     summary, _ = run_scenario(sc, progress=False)
     st = summary["stages"][0]
@@ -110,6 +118,8 @@ def main(argv=None) -> int:
     ap.add_argument("--demo-only", action="store_true")
     ap.add_argument("--no-demo", action="store_true")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--params", default="{}", help="JSON overrides of the law's parameters (ablations), "
+                    "applied after the localisation rule")
     ap.add_argument("--quick", action="store_true", help="star, n = 20, one seed, 30 s; the demo's first stage")
     args = ap.parse_args(argv)
     demo_stages = 3
@@ -125,8 +135,8 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     cells, demo = [], []
     if not args.demo_only:
-        jobs = [(s, c, args.world, args.n, seed, args.timeout) for s in shapes for c in conditions
-                for seed in range(args.seeds)]
+        jobs = [(s, c, args.world, args.n, seed, args.timeout, json.loads(args.params)) for s in shapes
+                for c in conditions for seed in range(args.seeds)]
         cells = _table(map_jobs(_trial, jobs, args.workers), shapes, conditions)
     if not args.no_demo:
         demo = map_jobs(_demo, [(seed, demo_stages) for seed in range(args.demo_seeds)], args.workers)
@@ -142,7 +152,8 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - t0
     print(f"wall time {wall:.1f} s with {args.workers} worker(s)")
     print(json.dumps({"benchmark": "faults", "world": args.world, "n": args.n, "seeds": args.seeds,
-                      "timeout_s": args.timeout, "wall_s": round(wall, 1), "cells": cells,
+                      "timeout_s": args.timeout, "wall_s": round(wall, 1), "params": json.loads(args.params),
+                      "localisation_rule": LOCALISATION_RULE, "cells": cells,
                       "demo_world": "bullet", "demo_faults": EXPERIMENT, "demo": demo}))
     return 0
 

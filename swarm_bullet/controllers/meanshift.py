@@ -143,6 +143,10 @@ class MeanShiftParams:
     earshot_speed: float = rule(1.0, lo=0.0, help="m/s; a waiting robot moves toward its nearest target while it "
                                 "cannot hear that target's holder (a radio shorter than r_s); 0 = off")
     # meanshift_radio.approach_unheard: with the radio as long as r_s every sensed robot is heard and it never acts
+    localisation_margin: float = rule(0.0, lo=0.0, hi=1.0, help="m, a known bound on each robot's localisation "
+                                      "error; the pairwise bound keeps 2 x this more air between bodies")
+    # two fixes each off by e can show a pair 2 e farther apart than it is: the bound's clearance must cover it
+    # (body_clearance); a 3 cm bias with 0 here let bodies overlap by 3.8 cm (docs/controller.md, "Localisation")
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
 
@@ -179,6 +183,12 @@ class MeanShiftParams:
             raise InputError(f"params.bound_margin must be in (0, 1], got {self.bound_margin}")
         if 2 * self.r_body >= self.r_s:
             raise InputError(f"params.r_s ({self.r_s}) must exceed the robot diameter 2 r_body ({2 * self.r_body})")
+
+    @property
+    def body_clearance(self) -> float:
+        """m of air the pairwise bound keeps between two bodies as sensed: bound_clearance plus the pair's
+        localisation error, 2 x localisation_margin."""
+        return self.bound_clearance + 2.0 * self.localisation_margin
 
     def resolved(self) -> MeanShiftParams:
         """The concrete readings in force: "literal" overrides every open choice with the printed one."""
@@ -394,7 +404,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
         if p.capture_unique:
             # a robot nearer q_k than (2 r_body + clearance) / 2 is its nearest robot: no pair is ever closer
             # than 2 r_body + clearance (pairwise bound); only the others are checked
-            check = (td[first] >= p.r_body + 0.5 * p.bound_clearance).nonzero()[0]
+            check = (td[first] >= p.r_body + 0.5 * p.body_clearance).nonzero()[0]
             if len(check):
                 lose = ~nearest_holder(nb, P, Q, ri[first[check]], live.target[first[check]], td[first[check]], n)
                 first = np.delete(first, check[lose])
@@ -549,7 +559,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     avoidance = avoidance_velocity(P, nb.i, nb.j, nb.dist, p.r_avoid, p.kappa_c, include, nb.offset)
     v = guidance + mean_shift + avoidance + escape                          # eq. (11)
     v = bound_velocity(v, P, nb.i, nb.j, nb.dist, sensed.dt, p.r_body, p.v_max, rule=p.speed_bound,
-                       margin=p.bound_margin, clearance=p.bound_clearance, offsets=nb.offset)  # (17)-(18)
+                       margin=p.bound_margin, clearance=p.body_clearance, offsets=nb.offset)  # (17)-(18)
     v[~active] = 0.0
     return v, MeanShiftState(hop_count=h_new, vacancy_hop=reports.hop, vacancy_at=reports.at,
                              vacancy_stamp=reports.stamp, escaping=escaping, capturing=capturing, shifting=shifting,
