@@ -48,6 +48,7 @@ from ..errors import InputError
 from ..validation import check_value, rule
 from .base import ControllerSpec, Sensed, make_params_for
 from .meanshift_density import LivePairs, live_pairs, local_density, weight
+from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
 from .meanshift_tables import NeighbourPairs, first_where
 from .meanshift_vacancy import (
@@ -147,6 +148,10 @@ class MeanShiftParams:
                                       "error; the pairwise bound keeps 2 x this more air between bodies")
     # two fixes each off by e can show a pair 2 e farther apart than it is: the bound's clearance must cover it
     # (body_clearance); a 3 cm bias with 0 here let bodies overlap by 3.8 cm (docs/controller.md, "Localisation")
+    capture_past_failed: bool = rule(True, help="a capturing robot is not pushed off its target by a failed "
+                                     "neighbour: no avoidance (16) from it, and it does not count as crowding")
+    # a robot knows a neighbour within radio range has failed when it stops broadcasting (Sensed.active); a dead
+    # robot stopped between targets otherwise holds a settling robot 0.1 m off its target for good
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
 
@@ -199,7 +204,7 @@ class MeanShiftParams:
                        target_margin=0.0, capture_priority=False, vacancy_queue=False,
                        vacancy_guidance=False, vacancy_memory=False, escape_yields=False, vacancy_skip_seen=False,
                        shift_follow=False, capture_gain=0.0, capture_unique=False,
-                       shift_angle=0.0, earshot_speed=0.0)
+                       shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -436,13 +441,17 @@ def nearest_holder(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.
     return np.bincount(c, weights=beaten, minlength=len(robots)) == 0
 
 
-def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams) -> Any:
+def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams, active: np.ndarray | None = None) -> Any:
     """The gain of the capture and shift moves: kappa_rho (14), or `capture_gain` for a robot with no
     neighbour within r_avoid (with one, avoidance (16) must still win against the pull onto a target that
-    both robots are equally near, or the two press on each other for good)."""
+    both robots are equally near, or the two press on each other for good). `active` (capture_past_failed):
+    failed neighbours do not count (they cannot press)."""
     if p.capture_gain <= 0:
         return p.kappa_rho
-    crowded = np.bincount(nb.i[nb.dist < p.r_avoid], minlength=n) > 0
+    close = nb.dist < p.r_avoid
+    if active is not None:
+        close &= active[nb.j]
+    crowded = np.bincount(nb.i[close], minlength=n) > 0
     return np.where(crowded, p.kappa_rho, p.capture_gain)
 
 
@@ -528,10 +537,12 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     h_prev = state.hop_count
     h_prev_j, h_min, h_common = hop_counts(heard, h_prev, n, p)            # (7)
     live = live_pairs(P, Q, ri, tk, td, density, n, p)
+    if p.capture_past_failed and not active.all():                          # a failed body's target is taken
+        live = drop_covered_targets(live, P, Q, active, p.r_s, 2 * p.r_body + p.body_clearance)
     h_new, w, grad, gnorm, cos = roles_and_weights(P, heard, h_prev, h_prev_j, h_min, h_common, live, blocked,
                                              has_targets, n, p)             # (7)-(10), (15)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
-    gain = capture_gains(nb, n, p)
+    gain = capture_gains(nb, n, p, None if active.all() or not p.capture_past_failed else active)
     capturing, shifting = capture_and_shift(live, w, gnorm, cos, mean_shift, h_prev, state.spacing, gain, n, p,
                                             P, Q, nb)
     if p.shift_follow and p.shift_angle > 0 and p.capture:
@@ -556,6 +567,9 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 
     # collision avoidance (16) over j in N_i with d_ij <= r_avoid (never i itself), then the bound
     include = ~(capturing[nb.i] & ~capturing[nb.j]) if p.capture_priority else None  # capturers ignore others
+    if p.capture_past_failed and not active.all():                          # ... and failed neighbours
+        past = ~(capturing[nb.i] & ~active[nb.j])
+        include = past if include is None else include & past
     avoidance = avoidance_velocity(P, nb.i, nb.j, nb.dist, p.r_avoid, p.kappa_c, include, nb.offset)
     v = guidance + mean_shift + avoidance + escape                          # eq. (11)
     v = bound_velocity(v, P, nb.i, nb.j, nb.dist, sensed.dt, p.r_body, p.v_max, rule=p.speed_bound,
