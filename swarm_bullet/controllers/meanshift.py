@@ -48,6 +48,7 @@ from ..errors import InputError
 from ..validation import check_value, rule
 from .base import ControllerSpec, Sensed, make_params_for
 from .meanshift_density import LivePairs, live_pairs, local_density, weight
+from .meanshift_commit import keep_shifting
 from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
 from .meanshift_tables import NeighbourPairs, first_where
@@ -148,6 +149,10 @@ class MeanShiftParams:
                                       "error; the pairwise bound keeps 2 x this more air between bodies")
     # two fixes each off by e can show a pair 2 e farther apart than it is: the bound's clearance must cover it
     # (body_clearance); a 3 cm bias with 0 here let bodies overlap by 3.8 cm (docs/controller.md, "Localisation")
+    shift_commit: bool = rule(True, help="a robot that shifted toward a free target keeps going to it while it "
+                              "still sees it free, instead of capturing the target it is leaving again")
+    # meanshift_commit.keep_shifting: the shift test depends on the hop gradient (8), which can flip every cycle;
+    # robot and target then alternate between capture and shift, 0.2 m to and fro, for good
     capture_past_failed: bool = rule(True, help="a capturing robot is not pushed off its target by a failed "
                                      "neighbour: no avoidance (16) from it, and it does not count as crowding")
     # a robot knows a neighbour within radio range has failed when it stops broadcasting (Sensed.active); a dead
@@ -204,7 +209,7 @@ class MeanShiftParams:
                        target_margin=0.0, capture_priority=False, vacancy_queue=False,
                        vacancy_guidance=False, vacancy_memory=False, escape_yields=False, vacancy_skip_seen=False,
                        shift_follow=False, capture_gain=0.0, capture_unique=False,
-                       shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False)
+                       shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -229,6 +234,8 @@ class MeanShiftState:
     shifting: np.ndarray       # (n,) bool, the robot was leaving its target for a deeper one (shift) last cycle
     target_tree: Any           # cKDTree over Q (the given target set; built once per stage)
     spacing: float = 1.0       # l: the smallest distance between two targets of Q (not a broadcast)
+    shift_goal: np.ndarray | None = None  # (n,) int: the target the robot shifted toward last cycle (-1: none);
+    #                                       its own memory (shift_commit), not a broadcast
 
 
 def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Generator) -> MeanShiftState:
@@ -243,6 +250,7 @@ def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Ge
         capturing=np.zeros(n, bool),
         shifting=np.zeros(n, bool),
         target_tree=tree,
+        shift_goal=np.full(n, -1, dtype=np.int64),
         spacing=float(tree.query(tree.data, k=2)[0][:, 1].min()) if len(targets) > 1 else 1.0,
     )
 
@@ -387,8 +395,8 @@ def mean_shift_velocity(live: LivePairs, w: np.ndarray, n: int, p: MeanShiftPara
 
 def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np.ndarray, mean_shift: np.ndarray,
                       h_prev: np.ndarray, spacing: float, gain: Any, n: int, p: MeanShiftParams,
-                      P: np.ndarray | None = None, Q: np.ndarray | None = None, nb: NeighbourPairs | None = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
+                      P: np.ndarray | None = None, Q: np.ndarray | None = None, nb: NeighbourPairs | None = None,
+                      goal: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Capture (improved): a robot within the capture radius of a target that no nearer neighbour holds
     (a live pair) treats it as its own and goes straight onto it: no parking between two free targets,
     no flipping. Shift: a capturing robot with a blocked robot within reach (h_i < n) that sees a free
@@ -396,7 +404,8 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
     toward the blocked robots. Both move at `gain` (q_k - p_i) (`capture_gain`: a number or one per robot).
     Overwrites those robots' rows of `mean_shift`; returns ("capturing", "shifting") per robot.
     `capture_unique` (needs P, Q, nb): a robot captures only a target it is the nearest robot to
-    (ties to the lower index)."""
+    (ties to the lower index). `goal`: if given, the target each capturing or shifting robot moves onto
+    is written into it."""
     capturing = np.zeros(n, bool)
     shifting = np.zeros(n, bool)
     if not p.capture:
@@ -415,6 +424,8 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
                 first = np.delete(first, check[lose])
         mean_shift[ri[first]] = _gain_of(gain, ri[first]) * oz[first].view(float).reshape(-1, 2)
         capturing[ri[first]] = True
+        if goal is not None:
+            goal[ri[first]] = live.target[first]
     if p.shift_angle > 0 and p.variant == "improved":
         shifter = capturing & (h_prev < n) & (gnorm > 0)                   # per robot
         cand = (w > 0) & (td > p.delta_1) & shifter[ri] & (cos >= np.cos(np.radians(p.shift_angle)))
@@ -423,6 +434,8 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
             mean_shift[ri[first]] = _gain_of(gain, ri[first]) * oz[first].view(float).reshape(-1, 2)
             capturing[ri[first]] = False
             shifting[ri[first]] = True
+            if goal is not None:
+                goal[ri[first]] = live.target[first]
     return capturing, shifting
 
 
@@ -462,7 +475,7 @@ def _gain_of(gain: Any, robots: np.ndarray) -> Any:
 def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: NeighbourPairs, target_tree: Any,
                   shifting_before: np.ndarray, grad: np.ndarray, gnorm: np.ndarray, capturing: np.ndarray,
                   shifting: np.ndarray, mean_shift: np.ndarray, h_prev: np.ndarray, spacing: float, gain: Any,
-                  n: int, p: MeanShiftParams) -> None:
+                  n: int, p: MeanShiftParams, goal: np.ndarray | None = None) -> None:
     """`shift_follow` (improved): a settled robot that would shift (capturing, a blocked robot within reach,
     h_i < n) also moves onto an adjacent target (within 1.5 l) that a neighbour j broadcast last cycle it is
     leaving ("shifting") and is still on (j's nearest target, within the capture radius, with j the robot
@@ -500,6 +513,8 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     mean_shift[i[first]] = _gain_of(gain, i[first]) * o[first]
     capturing[i[first]] = False
     shifting[i[first]] = True
+    if goal is not None:
+        goal[i[first]] = k[first]
 
 
 def guidance_velocity(P: np.ndarray, Q: np.ndarray, outside: np.ndarray, target_tree: Any, p: MeanShiftParams
@@ -543,11 +558,15 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                                              has_targets, n, p)             # (7)-(10), (15)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     gain = capture_gains(nb, n, p, None if active.all() or not p.capture_past_failed else active)
+    goal = np.full(n, -1, np.int64) if p.shift_commit else None
     capturing, shifting = capture_and_shift(live, w, gnorm, cos, mean_shift, h_prev, state.spacing, gain, n, p,
-                                            P, Q, nb)
+                                            P, Q, nb, goal)
     if p.shift_follow and p.shift_angle > 0 and p.capture:
         follow_shifts(P, Q, heard, nb, state.target_tree, state.shifting, grad, gnorm, capturing, shifting,
-                      mean_shift, h_prev, state.spacing, gain, n, p)
+                      mean_shift, h_prev, state.spacing, gain, n, p, goal)
+    if goal is not None and state.shift_goal is not None:
+        keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, mean_shift, gain,
+                      lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n))
     outside = ~has_targets
     guidance = guidance_velocity(P, Q, outside, state.target_tree, p)      # (12)-(13)
 
@@ -577,7 +596,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     v[~active] = 0.0
     return v, MeanShiftState(hop_count=h_new, vacancy_hop=reports.hop, vacancy_at=reports.at,
                              vacancy_stamp=reports.stamp, escaping=escaping, capturing=capturing, shifting=shifting,
-                             target_tree=state.target_tree, spacing=state.spacing)
+                             target_tree=state.target_tree, spacing=state.spacing,
+                             shift_goal=None if goal is None else np.where(shifting, goal, -1))
 
 
 make_params = make_params_for("meanshift", MeanShiftParams, PRESETS)

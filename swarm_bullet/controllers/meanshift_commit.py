@@ -1,0 +1,44 @@
+"""Shift commitment for the mean-shift law's improved variant (`MeanShiftParams.shift_commit`).
+
+The shift (a settled robot moves onto a free target along its hop gradient (8)) is decided afresh
+every cycle, and the gradient depends on the neighbours' last hop counts, which can alternate from
+one cycle to the next (a blocked robot that is blocked every other cycle). A robot 0.2-0.4 m off its
+target then shifts in one cycle and captures its old target in the next, 0.2 m to and fro at v_max,
+and its neighbours' roles flip with it: a two-cycle that never ends (seen with a 3 cm localisation
+bias and with a 1.2 m radio on the dna). Committing to the shift breaks it.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from .meanshift_density import LivePairs
+from .meanshift_tables import first_where
+
+
+def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray, goal: np.ndarray,
+                  capturing: np.ndarray, shifting: np.ndarray, mean_shift: np.ndarray, gain: Any,
+                  holder: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]) -> None:
+    """A robot that shifted toward target k last cycle (`shift_goal_before`, -1: none), is not shifting
+    this cycle and is not now capturing k itself, keeps moving onto k at the capture `gain` while k is
+    still free in its view (a live pair of positive weight (15)) and no neighbour is nearer k
+    (`holder(robots, targets, dist)`: meanshift.nearest_holder; else two robots equally near one target,
+    one capturing and one committed to it, press on each other for good). Updates `goal`, `capturing`,
+    `shifting` and `mean_shift` in place."""
+    ri = live.robot
+    if not len(ri):
+        return
+    want = shift_goal_before[ri]
+    cand = (want == live.target) & (w > 0) & ~shifting[ri] & (goal[ri] != want)
+    if not cand.any():
+        return
+    first = first_where(ri, cand)
+    first = first[holder(ri[first], live.target[first], live.dist[first])]
+    robots = ri[first]
+    g = gain[robots][:, None] if np.ndim(gain) else gain
+    mean_shift[robots] = g * live.offset[first].view(float).reshape(-1, 2)
+    capturing[robots] = False
+    shifting[robots] = True
+    goal[robots] = live.target[first]
