@@ -5,9 +5,9 @@
     python benchmarks/faults.py --demo-only            # only R -> A -> L in the bullet world
     python benchmarks/faults.py --quick                # star, n = 20, one seed; one demo stage
 
-Conditions (the stated values): latency 0.3 s; clock jitter 0.2; radio range 1.5 m (1.5 x the 1 m target spacing: the shortest the scenario layer accepts); bursty loss
-(20 % loss, mean burst 5 cycles); a 3 cm localisation bias; 5 robots rebooting at t = 12 s; then all
-of these at once. Prints converged / trials, median M2 and its ratio to fault-free, the smallest
+Conditions (the stated values): latency 0.3 s; clock jitter 0.2; radio range 1.5 m (r_s is 1.7 m);
+bursty loss (20 % loss, mean burst 5 cycles); a 3 cm localisation bias; 5 robots rebooting at t = 12 s;
+then all of these at once; all but the radio; and the issue's 1.2 m radio, alone and with the rest. Prints converged / trials, median M2 and its ratio to fault-free, the smallest
 distance between two robots, per shape and condition. Under a bias the law is told the fixes' known
 error (`params.localisation_margin` = the bias; without it bodies overlap by up to 2 x the bias).
 
@@ -41,9 +41,9 @@ CONDITIONS = {
     "5 reboots at 12 s": {"robot_reboots": [{"t": 12.0, "count": 5}]},
 }
 CONDITIONS["all together"] = {k: v for c in CONDITIONS.values() for k, v in c.items()}
-# the radio range is the one condition the law does not survive (a robot must hear all it senses):
-# this row shows what the others cost together
 CONDITIONS["all but the radio"] = {k: v for k, v in CONDITIONS["all together"].items() if k != "comm_range"}
+CONDITIONS["comm range 1.2 m"] = {"comm_range": 1.2}
+CONDITIONS["all, radio 1.2 m"] = {**CONDITIONS["all together"], "comm_range": 1.2}
 #: with a localisation bias b the robots are told it (params.localisation_margin = b): the pairwise bound then
 #: keeps 2 b more air between two bodies as sensed, which covers the pair's error (each fix off by up to b)
 LOCALISATION_RULE = "params.localisation_margin = faults.localisation_bias"

@@ -15,6 +15,12 @@ from .validation import build, check_keys, rule
 from .validation import number as _number
 
 
+#: the shortest radio, in target spacings, a scenario accepts (faults.comm_range): robots on neighbouring
+#: lattice targets must hear each other, or no hop count (7) and no vacancy report crosses the lattice. The
+#: law converges at 1.0 and 1.2 x spacing, slower (docs/controller.md, "A radio shorter than r_s")
+MIN_COMM_SPACINGS = 1.0
+
+
 @dataclass(frozen=True)
 class RobotFailure:
     t: float                          # s of simulated time since the run started

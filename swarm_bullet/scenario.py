@@ -44,7 +44,7 @@ from .budgets import check_budget, limit
 from .controllers import CONTROLLERS
 from .data import data_dir
 from .errors import InputError
-from .faults import Faults, parse_faults
+from .faults import MIN_COMM_SPACINGS, Faults, parse_faults
 from .placement import PLACEMENTS
 from .robots import RobotProfile, check_spacing, parse_robot
 from .validation import Rule, build, check_value, rule
@@ -192,12 +192,12 @@ def parse_scenario(data: dict[str, Any], src: str = "<scenario>") -> Scenario:
                 f"target must sense its lattice neighbours (r_s >= 1.5 x spacing = {1.5 * st.spacing:g} m), else "
                 "the target graph it sees is not connected; raise r_s or lower the spacing")
         comm = scenario.faults.comm_range
-        if comm is not None and comm < 1.5 * st.spacing:
+        if comm is not None and comm < MIN_COMM_SPACINGS * st.spacing:
             raise InputError(
                 f"{src}: faults.comm_range = {comm} m is too short for stages[{idx}].spacing = {st.spacing} m: "
-                f"robots on neighbouring targets must hear each other (comm_range >= 1.5 x spacing = "
-                f"{1.5 * st.spacing:g} m), else the vacancy reports cannot cross the lattice; raise comm_range "
-                "or lower the spacing")
+                f"robots on neighbouring targets must hear each other (comm_range >= {MIN_COMM_SPACINGS:g} x spacing"
+                f" = {MIN_COMM_SPACINGS * st.spacing:g} m), else no hop count or vacancy report crosses the lattice;"
+                " raise comm_range or lower the spacing")
     return scenario
 
 

@@ -102,7 +102,7 @@ def test_localisation_noise_changes_the_run_but_keeps_it_safe():
     ("clock_jitter = -0.01", "faults.clock_jitter must be >= 0 and < 0.9"),
     ("comm_range = 0.0", "faults.comm_range must be > 0"),
     ("comm_range = -1", "faults.comm_range must be > 0"),
-    ("comm_range = 1.2", "faults.comm_range = 1.2 m is too short for stages[0].spacing = 1.0 m"),
+    ("comm_range = 0.9", "faults.comm_range = 0.9 m is too short for stages[0].spacing = 1.0 m"),
     ("message_loss = 0.2\nloss_burst = 0.5", "faults.loss_burst must be >= 1"),
     ("loss_burst = 3", "loss_burst needs faults.message_loss > 0"),
     ("message_loss = 0.8\nloss_burst = 2", "loss_burst must be >= message_loss / (1 - message_loss) = 4"),

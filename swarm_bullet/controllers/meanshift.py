@@ -15,11 +15,13 @@ lists from cKDTree; no Python loop runs over robots.
 
 `step` runs named stages, each a function of its own (and tested on its own):
 `sense` (N_i, Q_i) -> `heard_pairs` -> `local_density` (4)-(6) -> `hop_counts` (7) -> `live_pairs`
-(pairs whose weight can be positive) -> `roles_and_weights` (7)-(10), (15) with `hop_gradient` (8) and
-`pair_weights` -> `mean_shift_velocity` (14) -> `capture_and_shift` -> `guidance_velocity` (12)-(13)
--> `vacancy_relay`, `vacancy_escape`, `yield_to_capturers` (meanshift_vacancy.py) -> avoidance (16)
-and the bound (17)-(18) (safety.py). The density lives in meanshift_density.py, the sorted pair
-tables in meanshift_tables.py.
+(pairs whose weight can be positive; `drop_covered_targets` beside failed robots, meanshift_failures.py)
+-> `roles_and_weights` (7)-(10), (15) with `hop_gradient` (8) and `pair_weights` -> `mean_shift_velocity`
+(14) -> `capture_and_shift`, `follow_shifts`, `keep_shifting` (meanshift_commit.py) ->
+`guidance_velocity` (12)-(13) -> `vacancy_relay`, `vacancy_escape`, `yield_to_capturers`
+(meanshift_vacancy.py), `approach_unheard` (meanshift_radio.py) -> avoidance (16) and the bound
+(17)-(18) (safety.py). The density lives in meanshift_density.py, the sorted pair tables in
+meanshift_tables.py.
 
 Two readings are implemented, selected by `MeanShiftParams.variant`:
 
@@ -308,8 +310,8 @@ def heard_pairs(nb: NeighbourPairs, comm_range: float | None = None) -> Neighbou
 
 
 def heard_value(values: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """What robot j broadcast last cycle (`values[j]`) as robot i hears it, for pairs (i, j) of neighbours
-    within r_s (the radio reaches as far as sensing, so i hears every such j)."""
+    """What robot j broadcast last cycle (`values[j]`) as robot i hears it, for pairs (i, j) that
+    `heard_pairs` returned (a sensed neighbour beyond the radio's range is never read here)."""
     return values[j]
 
 
