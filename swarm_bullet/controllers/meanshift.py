@@ -107,9 +107,10 @@ class MeanShiftParams:
     vacancy_relay: str = "stamped"        # "hop" = plain distance vector (min hop; loops keep dead vacancies alive);
                                           # "stamped" = each report carries the time it was seen; adopt the freshest,
                                           # drop it after vacancy_ttl s or when the vacancy is in one's own range
-    vacancy_ttl: float = 10.0             # s, age after which a relayed vacancy report is discarded ("stamped"); a
+    vacancy_ttl: float = 20.0             # s, age after which a relayed vacancy report is discarded ("stamped"); a
                                           # report ages one cycle per hop, so this also caps how far it travels
-                                          # (3 s = 30 hops left blocked robots in mazes without any report)
+                                          # (3 s = 30 hops left blocked robots in mazes without any report; 10 s
+                                          # left one maze robot, n = 350, 100 hops from the last vacancy)
     vacancy_drop_in_range: bool = False   # "stamped": a robot with no free target drops a report of a vacancy inside
                                           # its own range (it sees it as taken). Off: 5-10 % slower clean runs when on
                                           # (the robots that drop it idle), no measurable gain under failures
