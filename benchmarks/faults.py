@@ -43,7 +43,7 @@ CONDITIONS = {
 CONDITIONS["all together"] = {k: v for c in CONDITIONS.values() for k, v in c.items()}
 CONDITIONS["all but the radio"] = {k: v for k, v in CONDITIONS["all together"].items() if k != "comm_range"}
 CONDITIONS["comm range 1.2 m"] = {"comm_range": 1.2}
-CONDITIONS["all, radio 1.2 m"] = {**CONDITIONS["all together"], "comm_range": 1.2}
+CONDITIONS["all with radio 1.2 m"] = {**CONDITIONS["all together"], "comm_range": 1.2}
 #: with a localisation bias b the robots are told it (params.localisation_margin = b): the pairwise bound then
 #: keeps 2 b more air between two bodies as sensed, which covers the pair's error (each fix off by up to b)
 LOCALISATION_RULE = "params.localisation_margin = faults.localisation_bias"
