@@ -28,10 +28,11 @@ def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray,
     one capturing and one committed to it, press on each other for good). Updates `goal`, `capturing`,
     `shifting` and `mean_shift` in place."""
     ri = live.robot
-    if not len(ri):
+    going = (shift_goal_before >= 0) & ~shifting & (goal != shift_goal_before)    # per robot: few
+    if not len(ri) or not going.any():
         return
-    want = shift_goal_before[ri]
-    cand = (want == live.target) & (w > 0) & ~shifting[ri] & (goal[ri] != want)
+    want = np.where(going, shift_goal_before, -1)[ri]
+    cand = (want == live.target) & (w > 0)
     if not cand.any():
         return
     first = first_where(ri, cand)
