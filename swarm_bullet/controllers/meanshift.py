@@ -15,11 +15,13 @@ lists from cKDTree; no Python loop runs over robots.
 
 `step` runs named stages, each a function of its own (and tested on its own):
 `sense` (N_i, Q_i) -> `heard_pairs` -> `local_density` (4)-(6) -> `hop_counts` (7) -> `live_pairs`
-(pairs whose weight can be positive) -> `roles_and_weights` (7)-(10), (15) with `hop_gradient` (8) and
-`pair_weights` -> `mean_shift_velocity` (14) -> `capture_and_shift` -> `guidance_velocity` (12)-(13)
--> `vacancy_relay`, `vacancy_escape`, `yield_to_capturers` (meanshift_vacancy.py) -> avoidance (16)
-and the bound (17)-(18) (safety.py). The density lives in meanshift_density.py, the sorted pair
-tables in meanshift_tables.py.
+(pairs whose weight can be positive; `drop_covered_targets` beside failed robots, meanshift_failures.py)
+-> `roles_and_weights` (7)-(10), (15) with `hop_gradient` (8) and `pair_weights` -> `mean_shift_velocity`
+(14) -> `capture_and_shift`, `follow_shifts`, `keep_shifting` (meanshift_commit.py) ->
+`guidance_velocity` (12)-(13) -> `vacancy_relay`, `vacancy_escape`, `yield_to_capturers`
+(meanshift_vacancy.py), `approach_unheard` (meanshift_radio.py) -> avoidance (16) and the bound
+(17)-(18) (safety.py). The density lives in meanshift_density.py, the sorted pair tables in
+meanshift_tables.py.
 
 Two readings are implemented, selected by `MeanShiftParams.variant`:
 
@@ -48,6 +50,9 @@ from ..errors import InputError
 from ..validation import check_value, rule
 from .base import ControllerSpec, Sensed, make_params_for
 from .meanshift_density import LivePairs, live_pairs, local_density, weight
+from .meanshift_commit import keep_shifting
+from .meanshift_failures import drop_covered_targets
+from .meanshift_radio import approach_unheard
 from .meanshift_tables import NeighbourPairs, first_where
 from .meanshift_vacancy import (
     VacancyReports,
@@ -102,9 +107,10 @@ class MeanShiftParams:
     vacancy_relay: str = "stamped"        # "hop" = plain distance vector (min hop; loops keep dead vacancies alive);
                                           # "stamped" = each report carries the time it was seen; adopt the freshest,
                                           # drop it after vacancy_ttl s or when the vacancy is in one's own range
-    vacancy_ttl: float = 10.0             # s, age after which a relayed vacancy report is discarded ("stamped"); a
+    vacancy_ttl: float = 20.0             # s, age after which a relayed vacancy report is discarded ("stamped"); a
                                           # report ages one cycle per hop, so this also caps how far it travels
-                                          # (3 s = 30 hops left blocked robots in mazes without any report)
+                                          # (3 s = 30 hops left blocked robots in mazes without any report; 10 s
+                                          # left one maze robot, n = 350, 100 hops from the last vacancy)
     vacancy_drop_in_range: bool = False   # "stamped": a robot with no free target drops a report of a vacancy inside
                                           # its own range (it sees it as taken). Off: 5-10 % slower clean runs when on
                                           # (the robots that drop it idle), no measurable gain under failures
@@ -139,6 +145,21 @@ class MeanShiftParams:
     capture_unique: bool = rule(True, help="a robot captures only a target it is the nearest robot to")
     # ties to the lower index (nearest_holder): two robots equally near one target otherwise both capture it
     # and hold each other at the equilibrium of the pull and the avoidance (16)
+    earshot_speed: float = rule(1.0, lo=0.0, help="m/s; a waiting robot moves toward its nearest target while it "
+                                "cannot hear that target's holder (a radio shorter than r_s); 0 = off")
+    # meanshift_radio.approach_unheard: with the radio as long as r_s every sensed robot is heard and it never acts
+    localisation_margin: float = rule(0.0, lo=0.0, hi=1.0, help="m, a known bound on each robot's localisation "
+                                      "error; the pairwise bound keeps 2 x this more air between bodies")
+    # two fixes each off by e can show a pair 2 e farther apart than it is: the bound's clearance must cover it
+    # (body_clearance); a 3 cm bias with 0 here let bodies overlap by 3.8 cm (docs/controller.md, "Localisation")
+    shift_commit: bool = rule(True, help="a robot that shifted toward a free target keeps going to it while it "
+                              "still sees it free, instead of capturing the target it is leaving again")
+    # meanshift_commit.keep_shifting: the shift test depends on the hop gradient (8), which can flip every cycle;
+    # robot and target then alternate between capture and shift, 0.2 m to and fro, for good
+    capture_past_failed: bool = rule(True, help="a capturing robot is not pushed off its target by a failed "
+                                     "neighbour: no avoidance (16) from it, and it does not count as crowding")
+    # a robot knows a neighbour within radio range has failed when it stops broadcasting (Sensed.active); a dead
+    # robot stopped between targets otherwise holds a settling robot 0.1 m off its target for good
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
 
@@ -176,6 +197,12 @@ class MeanShiftParams:
         if 2 * self.r_body >= self.r_s:
             raise InputError(f"params.r_s ({self.r_s}) must exceed the robot diameter 2 r_body ({2 * self.r_body})")
 
+    @property
+    def body_clearance(self) -> float:
+        """m of air the pairwise bound keeps between two bodies as sensed: bound_clearance plus the pair's
+        localisation error, 2 x localisation_margin."""
+        return self.bound_clearance + 2.0 * self.localisation_margin
+
     def resolved(self) -> MeanShiftParams:
         """The concrete readings in force: "literal" overrides every open choice with the printed one."""
         if self.variant == "improved":
@@ -185,7 +212,7 @@ class MeanShiftParams:
                        target_margin=0.0, capture_priority=False, vacancy_queue=False,
                        vacancy_guidance=False, vacancy_memory=False, escape_yields=False, vacancy_skip_seen=False,
                        shift_follow=False, capture_gain=0.0, capture_unique=False,
-                       shift_angle=0.0)
+                       shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -210,6 +237,8 @@ class MeanShiftState:
     shifting: np.ndarray       # (n,) bool, the robot was leaving its target for a deeper one (shift) last cycle
     target_tree: Any           # cKDTree over Q (the given target set; built once per stage)
     spacing: float = 1.0       # l: the smallest distance between two targets of Q (not a broadcast)
+    shift_goal: np.ndarray | None = None  # (n,) int: the target the robot shifted toward last cycle (-1: none);
+    #                                       its own memory (shift_commit), not a broadcast
 
 
 def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Generator) -> MeanShiftState:
@@ -224,6 +253,7 @@ def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Ge
         capturing=np.zeros(n, bool),
         shifting=np.zeros(n, bool),
         target_tree=tree,
+        shift_goal=np.full(n, -1, dtype=np.int64),
         spacing=float(tree.query(tree.data, k=2)[0][:, 1].min()) if len(targets) > 1 else 1.0,
     )
 
@@ -281,8 +311,8 @@ def heard_pairs(nb: NeighbourPairs, comm_range: float | None = None) -> Neighbou
 
 
 def heard_value(values: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """What robot j broadcast last cycle (`values[j]`) as robot i hears it, for pairs (i, j) of neighbours
-    within r_s (the radio reaches as far as sensing, so i hears every such j)."""
+    """What robot j broadcast last cycle (`values[j]`) as robot i hears it, for pairs (i, j) that
+    `heard_pairs` returned (a sensed neighbour beyond the radio's range is never read here)."""
     return values[j]
 
 
@@ -368,8 +398,8 @@ def mean_shift_velocity(live: LivePairs, w: np.ndarray, n: int, p: MeanShiftPara
 
 def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np.ndarray, mean_shift: np.ndarray,
                       h_prev: np.ndarray, spacing: float, gain: Any, n: int, p: MeanShiftParams,
-                      P: np.ndarray | None = None, Q: np.ndarray | None = None, nb: NeighbourPairs | None = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
+                      P: np.ndarray | None = None, Q: np.ndarray | None = None, nb: NeighbourPairs | None = None,
+                      goal: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Capture (improved): a robot within the capture radius of a target that no nearer neighbour holds
     (a live pair) treats it as its own and goes straight onto it: no parking between two free targets,
     no flipping. Shift: a capturing robot with a blocked robot within reach (h_i < n) that sees a free
@@ -377,7 +407,8 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
     toward the blocked robots. Both move at `gain` (q_k - p_i) (`capture_gain`: a number or one per robot).
     Overwrites those robots' rows of `mean_shift`; returns ("capturing", "shifting") per robot.
     `capture_unique` (needs P, Q, nb): a robot captures only a target it is the nearest robot to
-    (ties to the lower index)."""
+    (ties to the lower index). `goal`: if given, the target each capturing or shifting robot moves onto
+    is written into it."""
     capturing = np.zeros(n, bool)
     shifting = np.zeros(n, bool)
     if not p.capture:
@@ -390,12 +421,14 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
         if p.capture_unique:
             # a robot nearer q_k than (2 r_body + clearance) / 2 is its nearest robot: no pair is ever closer
             # than 2 r_body + clearance (pairwise bound); only the others are checked
-            check = (td[first] >= p.r_body + 0.5 * p.bound_clearance).nonzero()[0]
+            check = (td[first] >= p.r_body + 0.5 * p.body_clearance).nonzero()[0]
             if len(check):
                 lose = ~nearest_holder(nb, P, Q, ri[first[check]], live.target[first[check]], td[first[check]], n)
                 first = np.delete(first, check[lose])
         mean_shift[ri[first]] = _gain_of(gain, ri[first]) * oz[first].view(float).reshape(-1, 2)
         capturing[ri[first]] = True
+        if goal is not None:
+            goal[ri[first]] = live.target[first]
     if p.shift_angle > 0 and p.variant == "improved":
         shifter = capturing & (h_prev < n) & (gnorm > 0)                   # per robot
         cand = (w > 0) & (td > p.delta_1) & shifter[ri] & (cos >= np.cos(np.radians(p.shift_angle)))
@@ -404,6 +437,8 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
             mean_shift[ri[first]] = _gain_of(gain, ri[first]) * oz[first].view(float).reshape(-1, 2)
             capturing[ri[first]] = False
             shifting[ri[first]] = True
+            if goal is not None:
+                goal[ri[first]] = live.target[first]
     return capturing, shifting
 
 
@@ -422,13 +457,17 @@ def nearest_holder(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.
     return np.bincount(c, weights=beaten, minlength=len(robots)) == 0
 
 
-def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams) -> Any:
+def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams, active: np.ndarray | None = None) -> Any:
     """The gain of the capture and shift moves: kappa_rho (14), or `capture_gain` for a robot with no
     neighbour within r_avoid (with one, avoidance (16) must still win against the pull onto a target that
-    both robots are equally near, or the two press on each other for good)."""
+    both robots are equally near, or the two press on each other for good). `active` (capture_past_failed):
+    failed neighbours do not count (they cannot press)."""
     if p.capture_gain <= 0:
         return p.kappa_rho
-    crowded = np.bincount(nb.i[nb.dist < p.r_avoid], minlength=n) > 0
+    close = nb.dist < p.r_avoid
+    if active is not None:
+        close &= active[nb.j]
+    crowded = np.bincount(nb.i[close], minlength=n) > 0
     return np.where(crowded, p.kappa_rho, p.capture_gain)
 
 
@@ -439,7 +478,7 @@ def _gain_of(gain: Any, robots: np.ndarray) -> Any:
 def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: NeighbourPairs, target_tree: Any,
                   shifting_before: np.ndarray, grad: np.ndarray, gnorm: np.ndarray, capturing: np.ndarray,
                   shifting: np.ndarray, mean_shift: np.ndarray, h_prev: np.ndarray, spacing: float, gain: Any,
-                  n: int, p: MeanShiftParams) -> None:
+                  n: int, p: MeanShiftParams, goal: np.ndarray | None = None) -> None:
     """`shift_follow` (improved): a settled robot that would shift (capturing, a blocked robot within reach,
     h_i < n) also moves onto an adjacent target (within 1.5 l) that a neighbour j broadcast last cycle it is
     leaving ("shifting") and is still on (j's nearest target, within the capture radius, with j the robot
@@ -477,6 +516,8 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     mean_shift[i[first]] = _gain_of(gain, i[first]) * o[first]
     capturing[i[first]] = False
     shifting[i[first]] = True
+    if goal is not None:
+        goal[i[first]] = k[first]
 
 
 def guidance_velocity(P: np.ndarray, Q: np.ndarray, outside: np.ndarray, target_tree: Any, p: MeanShiftParams
@@ -514,15 +555,21 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     h_prev = state.hop_count
     h_prev_j, h_min, h_common = hop_counts(heard, h_prev, n, p)            # (7)
     live = live_pairs(P, Q, ri, tk, td, density, n, p)
+    if p.capture_past_failed and not active.all():                          # a failed body's target is taken
+        live = drop_covered_targets(live, P, Q, active, p.r_s, 2 * p.r_body + p.body_clearance)
     h_new, w, grad, gnorm, cos = roles_and_weights(P, heard, h_prev, h_prev_j, h_min, h_common, live, blocked,
                                              has_targets, n, p)             # (7)-(10), (15)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
-    gain = capture_gains(nb, n, p)
+    gain = capture_gains(nb, n, p, None if active.all() or not p.capture_past_failed else active)
+    goal = np.full(n, -1, np.int64) if p.shift_commit else None
     capturing, shifting = capture_and_shift(live, w, gnorm, cos, mean_shift, h_prev, state.spacing, gain, n, p,
-                                            P, Q, nb)
+                                            P, Q, nb, goal)
     if p.shift_follow and p.shift_angle > 0 and p.capture:
         follow_shifts(P, Q, heard, nb, state.target_tree, state.shifting, grad, gnorm, capturing, shifting,
-                      mean_shift, h_prev, state.spacing, gain, n, p)
+                      mean_shift, h_prev, state.spacing, gain, n, p, goal)
+    if goal is not None and state.shift_goal is not None:
+        keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, mean_shift, gain,
+                      lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n))
     outside = ~has_targets
     guidance = guidance_velocity(P, Q, outside, state.target_tree, p)      # (12)-(13)
 
@@ -532,6 +579,9 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p)
         stuck = (has_targets & ~positive) | (outside if p.vacancy_guidance else False)
         escape = vacancy_escape(P, reports, stuck, state, heard, n, p)
+        if p.earshot_speed > 0 and sensed.comm_range is not None:
+            waiting = has_targets & ~positive & ~np.isfinite(reports.at_z.real)
+            escape += approach_unheard(P, Q, waiting, nb, sensed.comm_range, state.target_tree, p.earshot_speed)
     escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
     if p.escape_yields and escaping.any():
         escape = yield_to_capturers(escape, escaping, heard, state.capturing, n, p)
@@ -539,14 +589,18 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 
     # collision avoidance (16) over j in N_i with d_ij <= r_avoid (never i itself), then the bound
     include = ~(capturing[nb.i] & ~capturing[nb.j]) if p.capture_priority else None  # capturers ignore others
+    if p.capture_past_failed and not active.all():                          # ... and failed neighbours
+        past = ~(capturing[nb.i] & ~active[nb.j])
+        include = past if include is None else include & past
     avoidance = avoidance_velocity(P, nb.i, nb.j, nb.dist, p.r_avoid, p.kappa_c, include, nb.offset)
     v = guidance + mean_shift + avoidance + escape                          # eq. (11)
     v = bound_velocity(v, P, nb.i, nb.j, nb.dist, sensed.dt, p.r_body, p.v_max, rule=p.speed_bound,
-                       margin=p.bound_margin, clearance=p.bound_clearance, offsets=nb.offset)  # (17)-(18)
+                       margin=p.bound_margin, clearance=p.body_clearance, offsets=nb.offset)  # (17)-(18)
     v[~active] = 0.0
     return v, MeanShiftState(hop_count=h_new, vacancy_hop=reports.hop, vacancy_at=reports.at,
                              vacancy_stamp=reports.stamp, escaping=escaping, capturing=capturing, shifting=shifting,
-                             target_tree=state.target_tree, spacing=state.spacing)
+                             target_tree=state.target_tree, spacing=state.spacing,
+                             shift_goal=None if goal is None else np.where(shifting, goal, -1))
 
 
 make_params = make_params_for("meanshift", MeanShiftParams, PRESETS)
