@@ -99,15 +99,29 @@ def test_unknown_scenario_exits_2(tmp_path):
     assert res.returncode == 2 and "not found" in res.stderr and "fig5_star.toml" in res.stderr
 
 
+def _sideways_share(rec) -> np.ndarray:
+    """Per recorded move longer than 1 mm: the sideways part of the chord, relative to the heading
+    halfway through the move, over the chord's length (0 for a robot that drives only along its heading)."""
+    pos, head = np.asarray(rec.positions, float), np.asarray(rec.headings, float)
+    chord = pos[1:] - pos[:-1]
+    mid = head[:-1] + 0.5 * np.angle(np.exp(1j * (head[1:] - head[:-1])))
+    sideways = np.abs(-np.sin(mid) * chord[..., 0] + np.cos(mid) * chord[..., 1])
+    length = np.linalg.norm(chord, axis=2)
+    moved = length > 1e-3
+    return sideways[moved] / length[moved]
+
+
 def test_unicycle_world_runs_through_the_same_runner_and_senses_contacts():
-    sc = parse_scenario(tomllib.loads(SMALL), "t.toml")
-    kin, _ = run_scenario(sc, progress=False)
+    sc = replace(parse_scenario(tomllib.loads(SMALL), "t.toml"), record_every=0.1)
+    kin, kin_rec = run_scenario(sc, progress=False)
     uni, rec = run_scenario(replace(sc, world="unicycle"), progress=False)
     stage = uni["stages"][0]
     assert uni["world"] == "unicycle" and stage["converged"]
     assert stage["robot_contacts"] == 0 and stage["min_pair_distance_m"] > 2 * 0.15
-    # the nonholonomic constraint costs time: robots must turn before they drive
-    assert stage["convergence_time_s"] > kin["stages"][0]["convergence_time_s"]
+    # the nonholonomic constraint: a unicycle robot only ever drives along its heading (arcs), while
+    # the kinematic world's point robots also move sideways
+    assert _sideways_share(rec).max() < 1e-3
+    assert _sideways_share(kin_rec).max() > 0.1
     assert np.ptp(np.asarray(rec.headings), axis=0).max() > 0.5
 
 
