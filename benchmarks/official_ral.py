@@ -3,7 +3,7 @@
     python benchmarks/official_ral.py ws/src/turtlebot3/turtlebot3_description/urdf/turtlebot3_waffle_pi.urdf
     python benchmarks/official_ral.py ROBOT.urdf [ROBOT2.urdf.xacro ...] --builtin --seeds 10
     python benchmarks/official_ral.py ROBOT.urdf --r-avoid preset      # the preset's r_avoid (0.5 m)
-    python benchmarks/official_ral.py ROBOT.urdf --param speed_bound=slide   # any controller parameter
+    python benchmarks/official_ral.py ROBOT.urdf --param capture_gain=0      # any controller parameter
     python benchmarks/official_ral.py --quick                          # a description written here, 1 seed
 
 ROBOT is a .urdf or .urdf.xacro file (as a scenario's [robot] urdf, with --xacro-arg and
