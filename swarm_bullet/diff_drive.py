@@ -79,6 +79,7 @@ class UnicycleParams:
     omega_max: float            # rad/s, |omega| limit
     wheel_radius: float         # m
     wheel_separation: float     # m
+    turn_speed: float = 0.0     # m/s, (U2'): a command slower than this turns as fast as one at this speed; 0 = (U2)
 
     def __post_init__(self) -> None:
         for name in ("v_max", "omega_max", "wheel_radius", "wheel_separation"):
@@ -87,25 +88,39 @@ class UnicycleParams:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         if not (np.isfinite(self.k_omega) and self.k_omega >= 0):
             raise ValueError(f"k_omega must be a non-negative number, got {self.k_omega!r}")
+        if not (np.isfinite(self.turn_speed) and self.turn_speed >= 0):
+            raise ValueError(f"turn_speed must be a non-negative number, got {self.turn_speed!r}")
 
     @classmethod
-    def from_profile(cls, profile, dt: float, k_omega: float | None = None) -> "UnicycleParams":
+    def from_profile(cls, profile, dt: float, k_omega: float | None = None,
+                     turn_fraction: float = 0.0) -> "UnicycleParams":
         """Parameters for a `swarm_bullet.robots.RobotProfile` run at control period ``dt``.
 
-        ``k_omega=None`` uses the default (U5), c / (v_max dt).
+        ``k_omega=None`` uses the default (U5), c / (v_max dt). ``turn_fraction``: the turn floor
+        (U2') as a fraction of v_max (0 = (U2) as printed; 1 = dead-beat heading at every speed).
         """
         if k_omega is None:
             k_omega = default_k_omega(profile.v_max, dt)
         return cls(
             k_omega=float(k_omega), v_max=profile.v_max, omega_max=profile.omega_max,
             wheel_radius=profile.wheel_radius, wheel_separation=profile.wheel_separation,
+            turn_speed=float(turn_fraction) * profile.v_max,
         )
 
 
 def unicycle_commands(
-    velocities: np.ndarray, headings: np.ndarray, k_omega: float
+    velocities: np.ndarray, headings: np.ndarray, k_omega: float, turn_speed: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(U1)-(U2): planar commands f (n, 2) and headings (n,) -> unsaturated (v, omega), each (n,)."""
+    """(U1)-(U2): planar commands f (n, 2) and headings (n,) -> unsaturated (v, omega), each (n,).
+
+    `turn_speed` > 0 is the turn floor (U2'): omega = k_omega h_perp . f max(1, turn_speed / |f|),
+    i.e. a command slower than `turn_speed` turns the heading as fast as one of that speed in the
+    same direction would (v is unchanged). Without it a robot closing on a point at f = g (q - p)
+    (a capture move) settles into a spiral: its bearing to q turns at |f| cos(phi) sin(phi) / d
+    while (U2) turns its heading at k_omega |f| sin(phi), so once k_omega d < 1 phi holds at
+    cos(phi) = k_omega d and d shrinks only as dd/dt = -g k_omega^2 d^3 (k_omega = 1 / (v_max dt),
+    g = 10 / s, v_max = 2 m/s, dt = 0.1 s: 0.6 s from 10 to 5 cm, 2.4 s more to 2.5 cm).
+    """
     f = np.asarray(velocities, dtype=float).reshape(-1, 2)
     theta = np.asarray(headings, dtype=float).reshape(-1)
     if theta.shape[0] != f.shape[0]:
@@ -114,6 +129,9 @@ def unicycle_commands(
     fx, fy = f[:, 0], f[:, 1]
     v = c * fx + s * fy                       # h . f
     omega = k_omega * ((-s) * fx + c * fy)    # k h_perp . f
+    if turn_speed > 0:                        # (U2') the turn floor
+        speed = np.sqrt(fx * fx + fy * fy)
+        omega = omega * np.maximum(1.0, turn_speed / np.maximum(speed, 1e-300))
     return v, omega
 
 
@@ -159,7 +177,7 @@ def transform(
     velocities: np.ndarray, headings: np.ndarray, params: UnicycleParams
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(U1)-(U4) in one call: returns (v, omega, w_left, w_right), each (n,), after saturation."""
-    v, omega = unicycle_commands(velocities, headings, params.k_omega)
+    v, omega = unicycle_commands(velocities, headings, params.k_omega, params.turn_speed)
     v, omega = saturate(v, omega, params.v_max, params.omega_max)
     w_left, w_right = wheel_speeds(v, omega, params.wheel_radius, params.wheel_separation)
     return v, omega, w_left, w_right
