@@ -213,6 +213,27 @@ def test_pairwise_bound_limits_closing_only():
     assert np.linalg.norm(out[0]) == pytest.approx(2.0)
 
 
+def test_slide_bound_keeps_the_sideways_part_at_the_bound_and_never_closes_faster():
+    slide, pairwise = ms.MeanShiftParams(speed_bound="slide"), ms.MeanShiftParams()
+    P = np.array([[0.0, 0.0], [0.3, 0.0], [5.0, 5.0]])                       # robot 0 at the bound of 1
+    v = [[1.0, 1.0], [0.0, 0.0], [0.0, 0.0]]                                 # half toward 1, half sideways
+    assert np.linalg.norm(_bound_for(v, P, pairwise)[0]) == pytest.approx(0.0)   # pairwise: stopped dead
+    np.testing.assert_allclose(_bound_for(v, P, slide)[0], [0.0, 1.0], atol=1e-12)  # slide: along it
+    rng = np.random.default_rng(3)
+    for _ in range(50):                                                      # the pairwise guarantee holds
+        P = rng.uniform(0, 1.5, (12, 2))
+        P = P[[i for i in range(12) if all(np.linalg.norm(P[i] - P[j]) > 0.31 for j in range(i))]]
+        v = rng.normal(0, 3, (len(P), 2))
+        out = _bound_for(v, P, slide)
+        for i in range(len(P)):
+            for j in range(len(P)):
+                if i != j:
+                    d = np.linalg.norm(P[j] - P[i])
+                    closing = out[i] @ (P[j] - P[i]) / d
+                    assert closing <= 0.95 * (d - 0.3) / 2 / 0.1 + 1e-9
+        assert (np.linalg.norm(out, axis=1) <= 2.0 + 1e-9).all()
+
+
 # ---------------------------------------------------------------- the sorting and selection helpers
 
 def test_group_order_sorts_by_group_then_distance_and_marks_ties():

@@ -95,7 +95,8 @@ class MeanShiftParams:
     blocked_rule: str = "no-weight"       # "occupied" = test (6); "no-weight" = every psi is 0
     density_rule: str = "closer"          # which j in N_i count in (4): "all", or "closer" (only j nearer q_k than i)
     gradient_hop: str = "broadcast"       # h_i in (8): "updated" (this cycle) or "broadcast" (last cycle)
-    speed_bound: str = "pairwise"         # "paper" = (17)-(18); "pairwise" = per-neighbour closing limit
+    speed_bound: str = "pairwise"         # "paper" = (17)-(18); "pairwise" = per-neighbour closing limit;
+                                          # "slide" = pairwise after removing the excess closing part
     bound_margin: float = 0.95            # pairwise: fraction of the half-gap a robot may close per step
     bound_clearance: float = 0.02  # m; "pairwise": keep this much air between bodies (wheeled robots creep)
     distance_bandwidth: float = 0.7       # m; 0 = off (paper; deadlocks 3/60 small lattices). Weights psi(rho*/rho_0) * exp(-d^2 / 2b^2)
@@ -186,8 +187,8 @@ class MeanShiftParams:
             raise InputError(f"params.density_rule must be 'all' or 'closer', got {self.density_rule!r}")
         if self.gradient_hop not in ("updated", "broadcast"):
             raise InputError(f"params.gradient_hop must be 'updated' or 'broadcast', got {self.gradient_hop!r}")
-        if self.speed_bound not in ("paper", "pairwise"):
-            raise InputError(f"params.speed_bound must be 'paper' or 'pairwise', got {self.speed_bound!r}")
+        if self.speed_bound not in ("paper", "pairwise", "slide"):
+            raise InputError(f"params.speed_bound must be 'paper', 'pairwise' or 'slide', got {self.speed_bound!r}")
         if self.vacancy_relay not in ("hop", "stamped"):
             raise InputError(f"params.vacancy_relay must be 'hop' or 'stamped', got {self.vacancy_relay!r}")
         if self.target_margin >= self.r_s:

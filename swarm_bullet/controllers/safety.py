@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-BOUNDS = ("paper", "pairwise")
+BOUNDS = ("paper", "pairwise", "slide")
 
 
 def as_complex(positions: np.ndarray) -> np.ndarray:
@@ -83,6 +83,23 @@ def avoidance_velocity(positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd
                     np.bincount(i, weights=gain * o.imag, minlength=n))
 
 
+def slide_off(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
+              dt: float, r_body: float, margin: float, clearance: float, offsets: np.ndarray | None) -> np.ndarray:
+    """v_i less, for each neighbour j it closes on faster than the pairwise bound allows, that excess
+    along (p_j - p_i) / d_ij (one pass over the pairs; bound_velocity's scaling makes it safe)."""
+    o = _offsets_of(np.arange(len(ni)), positions, ni, nj, offsets)
+    inv = 1.0 / np.maximum(nd, 1e-12)
+    vz = as_complex(v)[ni]
+    closing = -(vz.real * o.real + vz.imag * o.imag) * inv
+    allowed = margin * np.maximum(nd - 2.0 * r_body - clearance, 0.0) / (2.0 * dt)
+    over = (closing > allowed).nonzero()[0]
+    if not len(over):
+        return v
+    excess = (closing[over] - allowed[over]) * inv[over]                 # v_i += excess (p_i - p_j)
+    return v + columns(np.bincount(ni[over], weights=excess * o[over].real, minlength=len(v)),
+                       np.bincount(ni[over], weights=excess * o[over].imag, minlength=len(v)))
+
+
 def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
                    dt: float, r_body: float, v_max: float, rule: str = "pairwise",
                    margin: float = 0.95, clearance: float = 0.0, offsets: np.ndarray | None = None) -> np.ndarray:
@@ -93,6 +110,9 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
     step; j does the same, so the pair never overlaps; moving away or sideways is not limited;
     then |v_i| <= v_max (18). `clearance` (m) is taken off the gap ("pairwise" only): bodies stay that
     far apart, which a wheeled robot that creeps while it turns in place needs.
+    "slide": "pairwise" on v_i less the part of its closing speed toward each neighbour beyond what
+    that neighbour allows (`slide_off`): the robot slides along the neighbour instead of stopping;
+    the "pairwise" scaling then runs on the result, so every pair keeps the same guarantee.
     `offsets`: p_i - p_j per pair (neighbour_pairs(..., offsets=True)), else computed from `positions`.
     """
     n = len(v)
@@ -101,6 +121,8 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         v_in = np.minimum(v_max, np.maximum(v_col, 0.0))
     else:
         v = np.asarray(v, dtype=float)
+        if rule == "slide":
+            v = slide_off(v, positions, ni, nj, nd, dt, r_body, margin, clearance, offsets)
         # a pair can only bind if its allowed closing speed is below |v_i| (closing <= |v_i|): only pairs
         # nearer than the distance at which the allowed speed reaches the fastest |v_i| (with a margin
         # for rounding) are evaluated; the others have ratio 1, as a robot with no neighbour
