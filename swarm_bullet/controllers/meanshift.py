@@ -53,7 +53,7 @@ from .meanshift_density import LivePairs, live_pairs, local_density, weight
 from .meanshift_commit import keep_shifting
 from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
-from .meanshift_tables import NeighbourPairs, first_where
+from .meanshift_tables import NeighbourPairs, first_where, gain_of, neighbours_to_targets
 from .meanshift_vacancy import (
     VacancyReports,
     vacancy_escape,
@@ -426,7 +426,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
             if len(check):
                 lose = ~nearest_holder(nb, P, Q, ri[first[check]], live.target[first[check]], td[first[check]], n)
                 first = np.delete(first, check[lose])
-        mean_shift[ri[first]] = _gain_of(gain, ri[first]) * oz[first].view(float).reshape(-1, 2)
+        mean_shift[ri[first]] = gain_of(gain, ri[first]) * oz[first].view(float).reshape(-1, 2)
         capturing[ri[first]] = True
         if goal is not None:
             goal[ri[first]] = live.target[first]
@@ -435,7 +435,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
         cand = (w > 0) & (td > p.delta_1) & shifter[ri] & (cos >= np.cos(np.radians(p.shift_angle)))
         if cand.any():
             first = first_where(ri, cand)
-            mean_shift[ri[first]] = _gain_of(gain, ri[first]) * oz[first].view(float).reshape(-1, 2)
+            mean_shift[ri[first]] = gain_of(gain, ri[first]) * oz[first].view(float).reshape(-1, 2)
             capturing[ri[first]] = False
             shifting[ri[first]] = True
             if goal is not None:
@@ -448,12 +448,7 @@ def nearest_holder(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.
     """Per (robot i, target k) (one per robot): is no neighbour of i nearer q_k, or as near with a lower
     index? A robot at least as near q_k as i is within 2 ||q_k - p_i|| of i, so within r_s for a target
     in the capture radius: the neighbour pairs N_i hold every rival."""
-    slot = np.full(n, -1)
-    slot[robots] = np.arange(len(robots))
-    sel = (slot[nb.i] >= 0).nonzero()[0]
-    c, j = slot[nb.i[sel]], nb.j[sel]
-    to = Q[targets[c]] - P[j]
-    d_j = np.hypot(to[:, 0], to[:, 1])
+    _, c, j, d_j = neighbours_to_targets(nb, P, Q, robots, targets, n)
     beaten = (d_j < dist[c] - 1e-9) | ((np.abs(d_j - dist[c]) <= 1e-9) & (j < robots[c]))
     return np.bincount(c, weights=beaten, minlength=len(robots)) == 0
 
@@ -470,10 +465,6 @@ def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams, active: np.nda
         close &= active[nb.j]
     crowded = np.bincount(nb.i[close], minlength=n) > 0
     return np.where(crowded, p.kappa_rho, p.capture_gain)
-
-
-def _gain_of(gain: Any, robots: np.ndarray) -> Any:
-    return gain[robots][:, None] if np.ndim(gain) else gain
 
 
 def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: NeighbourPairs, target_tree: Any,
@@ -514,7 +505,7 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
         return
     ok = ok[np.lexsort((d[ok], i[ok]))]                                     # per robot, the nearest such target
     first = ok[np.r_[True, i[ok][1:] != i[ok][:-1]]]
-    mean_shift[i[first]] = _gain_of(gain, i[first]) * o[first]
+    mean_shift[i[first]] = gain_of(gain, i[first]) * o[first]
     capturing[i[first]] = False
     shifting[i[first]] = True
     if goal is not None:

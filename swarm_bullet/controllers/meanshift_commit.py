@@ -15,7 +15,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .meanshift_density import LivePairs
-from .meanshift_tables import first_where
+from .meanshift_tables import first_where, gain_of
 
 
 def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray, goal: np.ndarray,
@@ -38,8 +38,7 @@ def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray,
     first = first_where(ri, cand)
     first = first[holder(ri[first], live.target[first], live.dist[first])]
     robots = ri[first]
-    g = gain[robots][:, None] if np.ndim(gain) else gain
-    mean_shift[robots] = g * live.offset[first].view(float).reshape(-1, 2)
+    mean_shift[robots] = gain_of(gain, robots) * live.offset[first].view(float).reshape(-1, 2)
     capturing[robots] = False
     shifting[robots] = True
     goal[robots] = live.target[first]

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .meanshift_tables import NeighbourPairs
+from .meanshift_tables import NeighbourPairs, neighbours_to_targets
 
 
 def approach_unheard(P: np.ndarray, Q: np.ndarray, waiting: np.ndarray, nb: NeighbourPairs,
@@ -34,14 +34,9 @@ def approach_unheard(P: np.ndarray, Q: np.ndarray, waiting: np.ndarray, nb: Neig
         return v
     idx = waiting.nonzero()[0]
     d_own, k = target_tree.query(P[idx])
-    slot = np.full(n, -1)
-    slot[idx] = np.arange(len(idx))
-    sel = (slot[nb.i] >= 0).nonzero()[0]
+    sel, c, j, d_j = neighbours_to_targets(nb, P, Q, idx, k, n)
     if not len(sel):
         return v
-    c, j = slot[nb.i[sel]], nb.j[sel]
-    to = Q[k[c]] - P[j]
-    d_j = np.hypot(to[:, 0], to[:, 1])
     order = np.lexsort((j, d_j, c))                                         # per robot, the neighbour nearest q_k
     first = order[np.r_[True, c[order][1:] != c[order][:-1]]]
     holder_of = c[first]

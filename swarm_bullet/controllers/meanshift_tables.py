@@ -68,3 +68,22 @@ class NeighbourPairs(NamedTuple):
     j: np.ndarray
     dist: np.ndarray        # ||p_i - p_j||
     offset: np.ndarray      # p_i - p_j as complex x + iy
+
+
+def neighbours_to_targets(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.ndarray,
+                          targets: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """For chosen `robots` (each with one target, `targets`): every neighbour pair (i, j) whose i is one of
+    them, as (sel, c, j, d_j): the pairs' indices into `nb`, the position of i in `robots`, the neighbour j,
+    and ||q_k - p_j|| for i's target k."""
+    slot = np.full(n, -1)
+    slot[robots] = np.arange(len(robots))
+    sel = (slot[nb.i] >= 0).nonzero()[0]
+    c, j = slot[nb.i[sel]], nb.j[sel]
+    to = Q[targets[c]] - P[j]
+    return sel, c, j, np.hypot(to[:, 0], to[:, 1])
+
+
+def gain_of(gain, robots: np.ndarray):
+    """The capture gain for these robots, shaped to scale their (m, 2) velocities: a number as it is, or
+    the rows of a per-robot array."""
+    return gain[robots][:, None] if np.ndim(gain) else gain
