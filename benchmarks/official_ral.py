@@ -31,6 +31,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from ros_package import make_package  # benchmarks/ros_package.py
 from swarm_bullet.controllers import CONTROLLERS
 from swarm_bullet.robot_cli import check_tracking, load_robot
 from swarm_bullet.robots import ROBOT_PROFILES, avoidance_range
@@ -46,10 +47,7 @@ def write_description(folder: Path) -> Path:
     cylinders, a package:// STL visual, links without <inertial>); returns its URDF."""
     import trimesh
 
-    pkg = folder / "src" / "quick_description"
-    (pkg / "urdf").mkdir(parents=True)
-    (pkg / "meshes").mkdir()
-    (pkg / "package.xml").write_text("<package format='3'><name>quick_description</name></package>\n")
+    pkg = make_package(folder, "quick_description")
     trimesh.creation.box((260.0, 260.0, 90.0)).export(pkg / "meshes" / "body.stl")
     inertia = '<inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="2e-5"/>'
     parts = []

@@ -29,6 +29,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from ros_package import make_package  # benchmarks/ros_package.py
 from swarm_bullet.robots import ROBOT_PROFILES, RobotTable, profile_from_table
 
 
@@ -36,10 +37,7 @@ def write_description(folder: Path) -> Path:
     """A ROS-style package folder/src/bench_description; returns its xacro file."""
     import trimesh
 
-    pkg = folder / "src" / "bench_description"
-    (pkg / "urdf").mkdir(parents=True)
-    (pkg / "meshes").mkdir()
-    (pkg / "package.xml").write_text("<package format='3'><name>bench_description</name></package>\n")
+    pkg = make_package(folder, "bench_description")
     # visual meshes of a realistic size (tens of thousands of faces)
     trimesh.creation.icosphere(subdivisions=6, radius=100.0).export(pkg / "meshes" / "shell.stl")
     trimesh.creation.cylinder(33.0, 18.0, sections=2000).export(pkg / "meshes" / "tire.stl")
