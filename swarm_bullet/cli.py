@@ -145,14 +145,10 @@ DEMOS = {"ral": "ral.toml"}
 
 def _cmd_demo(args) -> None:
     from .robot_cli import robot_entry
-    from .scenario import parse_scenario, read_toml
+    from .scenario import load_scenario
 
-    path, data = read_toml(DEMOS[args.demo])
-    if args.seed is not None:
-        data["seed"] = args.seed
-    if args.robot is not None:
-        data["robot"] = robot_entry(args.robot)
-    _run_and_write(parse_scenario(data, str(path)), args, gif=True)
+    overrides = {"robot": robot_entry(args.robot)} if args.robot is not None else None
+    _run_and_write(load_scenario(DEMOS[args.demo], seed=args.seed, overrides=overrides), args, gif=True)
 
 
 def _cmd_sweep(args) -> int:

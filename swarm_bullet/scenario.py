@@ -262,9 +262,11 @@ def read_toml(path: str | Path) -> tuple[Path, dict[str, Any]]:
         raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
 
 
-def load_scenario(path: str | Path, *, seed: int | None = None) -> Scenario:
-    """Read and validate a scenario file; `seed` overrides the file's seed."""
+def load_scenario(path: str | Path, *, seed: int | None = None, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Read and validate a scenario file; `seed` overrides the file's seed, `overrides` its top-level keys
+    (e.g. {"robot": ...}), both checked like the file's own."""
     _, data = read_toml(path)
+    data = {**data, **(overrides or {})}
     if seed is not None:
-        data = {**data, "seed": seed}
+        data["seed"] = seed
     return parse_scenario(data, str(path))
