@@ -96,3 +96,13 @@ def test_robot_entry_puts_a_robot_argument_into_a_scenario(tmp_path, monkeypatch
     assert sc.robot.description is not None and sc.robot.r_body == pytest.approx(sc.robot.description.r_body)
     with pytest.raises(InputError, match="expected a profile name"):
         robot_entry("turtlebot4")
+
+
+def test_the_demo_takes_another_robot_and_widens_its_avoidance_range():
+    from swarm_bullet.scenario import controller_params, load_scenario
+
+    burger = load_scenario("ral")
+    waffle = load_scenario("ral", seed=3, overrides={"robot": robot_entry("turtlebot3-waffle-pi")})
+    assert waffle.robot.name == "turtlebot3-waffle-pi" and waffle.seed == 3
+    assert controller_params(burger).r_avoid == 0.5
+    assert controller_params(waffle).r_avoid == 0.6          # min(2 r_body + 0.2, spacing 0.6)
