@@ -7,8 +7,9 @@
 
 Conditions (the stated values): latency 0.3 s; clock jitter 0.2; radio range 1.5 m (r_s is 1.7 m);
 bursty loss (20 % loss, mean burst 5 cycles); a 3 cm localisation bias; 5 robots rebooting at t = 12 s;
-then all of these at once; all but the radio; and the issue's 1.2 m radio, alone and with the rest. Prints converged / trials, median M2 and its ratio to fault-free, the smallest
-distance between two robots, per shape and condition. Under a bias the law is told the fixes' known
+then all of these at once; all but the radio; and a 1.2 m radio, alone and with the rest. Prints
+converged / trials, median M2 and its ratio to fault-free, the smallest distance between two robots,
+per shape and condition. Under a bias the law is told the fixes' known
 error (`params.localisation_margin` = the bias; without it bodies overlap by up to 2 x the bias).
 
 Then the paper's experiment, R -> A -> L with 10 TurtleBot3 Burgers in the bullet world
@@ -132,10 +133,11 @@ def main(argv=None) -> int:
         raise SystemExit(f"unknown condition(s) {unknown}; known: {list(CONDITIONS)}")
     if "fault-free" not in conditions:
         conditions = ["fault-free"] + conditions
+    params = json.loads(args.params)
     t0 = time.perf_counter()
     cells, demo = [], []
     if not args.demo_only:
-        jobs = [(s, c, args.world, args.n, seed, args.timeout, json.loads(args.params)) for s in shapes
+        jobs = [(s, c, args.world, args.n, seed, args.timeout, params) for s in shapes
                 for c in conditions for seed in range(args.seeds)]
         cells = _table(map_jobs(_trial, jobs, args.workers), shapes, conditions)
     if not args.no_demo:
@@ -152,7 +154,7 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - t0
     print(f"wall time {wall:.1f} s with {args.workers} worker(s)")
     print(json.dumps({"benchmark": "faults", "world": args.world, "n": args.n, "seeds": args.seeds,
-                      "timeout_s": args.timeout, "wall_s": round(wall, 1), "params": json.loads(args.params),
+                      "timeout_s": args.timeout, "wall_s": round(wall, 1), "params": params,
                       "localisation_rule": LOCALISATION_RULE, "cells": cells,
                       "demo_world": "bullet", "demo_faults": EXPERIMENT, "demo": demo}))
     return 0
