@@ -4,6 +4,7 @@
     python benchmarks/faults.py --world unicycle       # the same in another world
     python benchmarks/faults.py --demo-only            # only R -> A -> L in the bullet world
     python benchmarks/faults.py --quick                # star, n = 20, one seed; one demo stage
+    python benchmarks/faults.py --failures --shapes star,dna --seeds 40   # scenarios/faults_failures.toml
 
 Conditions (the stated values): latency 0.3 s; clock jitter 0.2; radio range 1.5 m (r_s is 1.7 m);
 bursty loss (20 % loss, mean burst 5 cycles); a 3 cm localisation bias; 5 robots rebooting at t = 12 s;
@@ -16,6 +17,11 @@ Then the paper's experiment, R -> A -> L with 10 TurtleBot3 Burgers in the bulle
 (scenarios/ral.toml), under the experiment's own conditions: 10 Hz control, 0.1 s latency, 5 mm
 localisation noise, 20 % clock jitter; per seed each stage's M2 and the contacts. A final JSON line
 holds every figure.
+
+`--failures`: instead, the shipped `faults_failures` scenario (10 % of the robots fail at t = 10 s,
+220 targets for n = 200) with each shape, over the seeds: converged / trials, median and max M2,
+and for each trial that did not converge, whether working robots were left off a target or the held
+targets fell into pieces.
 """
 
 from __future__ import annotations
@@ -88,6 +94,56 @@ def _demo(job):
             "min_dist": min(s["min_pair_distance_m"] for s in summary["stages"]), "wall_s": summary["wall_time_s"]}
 
 
+def _failure_trial(job):
+    shape, seed, timeout, overrides = job
+    from scipy.spatial import cKDTree
+
+    from swarm_bullet import runner
+    from swarm_bullet.metrics import connected_parts
+    from swarm_bullet.scenario import load_scenario
+    from swarm_bullet.shapes import make_shape
+
+    sc = load_scenario("faults_failures", seed=seed)
+    sc = replace(sc, record_every=1e9, params={**sc.params, **overrides},
+                 stages=(replace(sc.stages[0], shape=shape, timeout=timeout),))
+    run = runner._prepare(sc)
+    stage = sc.stages[0]
+    world = runner.make_world(sc, dt=run.step_dt)
+    try:
+        st = runner._start_stage(run, world, 0, make_shape(stage.shape, stage.targets or sc.n, stage.spacing))
+        m2, final = runner._control_loop(run, world, st, stage, False)
+    finally:
+        world.close()
+    d, k = cKDTree(st.targets).query(final)
+    on = d <= stage.tolerance
+    working = run.faults.active
+    return {"shape": shape, "seed": seed, "converged": m2 is not None, "m2": m2,
+            "working_off_target": int((working & ~on).sum()),
+            "held_parts": int(connected_parts(st.targets[np.unique(k[on])], stage.spacing)) if on.sum() > 1 else 1}
+
+
+def _failures(args, params) -> list[dict]:
+    """--failures: the faults_failures scenario per shape and seed; prints and returns one row per shape."""
+    shapes = args.shapes.split(",")
+    jobs = [(s, seed, args.timeout, params) for s in shapes for seed in range(args.seeds)]
+    results = map_jobs(_failure_trial, jobs, args.workers)
+    rows = []
+    print(f"{'shape':<14}{'conv':>7}{'med M2':>9}{'max M2':>9}  not converged (seed: working robots off target, held parts)")
+    for s in shapes:
+        rs = [r for r in results if r["shape"] == s]
+        m2 = [r["m2"] for r in rs if r["converged"]]
+        bad = [r for r in rs if not r["converged"]]
+        row = {"shape": s, "converged": len(m2), "total": len(rs),
+               "median_m2_s": float(np.median(m2)) if m2 else None, "max_m2_s": max(m2) if m2 else None,
+               "not_converged": [{k: r[k] for k in ("seed", "working_off_target", "held_parts")} for r in bad]}
+        rows.append(row)
+        med = "-" if row["median_m2_s"] is None else f"{row['median_m2_s']:.1f}"
+        mx = "-" if row["max_m2_s"] is None else f"{row['max_m2_s']:.1f}"
+        text = ", ".join(f"{r['seed']}: {r['working_off_target']}, {r['held_parts']}" for r in bad) or "none"
+        print(f"{s:<14}{len(m2):>3}/{len(rs):<3}{med:>9}{mx:>9}  {text}")
+    return rows
+
+
 def _table(results, shapes, conditions) -> list[dict]:
     print(f"{'shape':<14}{'condition':<22}{'conv':>7}{'med M2':>9}{'x free':>8}{'min dist':>10}")
     cells = []
@@ -121,8 +177,18 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--params", default="{}", help="JSON overrides of the law's parameters (ablations), "
                     "applied after the localisation rule")
+    ap.add_argument("--failures", action="store_true", help="the faults_failures scenario (m > n) per shape and seed")
     ap.add_argument("--quick", action="store_true", help="star, n = 20, one seed, 30 s; the demo's first stage")
     args = ap.parse_args(argv)
+    if args.failures:
+        t0 = time.perf_counter()
+        if args.quick:
+            args.shapes, args.seeds, args.timeout, args.workers = "star", 1, 12.0, 1
+        rows = _failures(args, json.loads(args.params))
+        print(json.dumps({"benchmark": "faults", "mode": "failures", "seeds": args.seeds, "timeout_s": args.timeout,
+                          "params": json.loads(args.params), "wall_s": round(time.perf_counter() - t0, 1),
+                          "failures": rows}))
+        return 0
     demo_stages = 3
     if args.quick:
         args.shapes, args.n, args.seeds, args.timeout, args.workers = "star", 20, 1, 30.0, 1

@@ -5,6 +5,7 @@ many seeds, in the kinematic world, the pybullet world, or both side by side.
     python benchmarks/fig5.py --shapes star,forbidden,crossed-arrow,dna --n 200   # Fig. 5(a,b)
     python benchmarks/fig5.py --variant literal --seeds 5  # the paper's equations as printed
     python benchmarks/fig5.py --quick                      # 3 seeds, n = 50 and 125
+    python benchmarks/fig5.py --params '{"slide_below": 0}'   # an ablation: any law parameter
     python benchmarks/fig5.py --world kinematic,bullet --seeds 5   # both worlds, paired table
     python benchmarks/fig5.py --world bullet --shapes forbidden --controllers meanshift,task-swap  # Fig. 6(c)
 
@@ -30,7 +31,7 @@ from swarm_bullet.scenario import load_scenario
 
 
 def _trial(job):
-    world, controller, shape, n, seed, variant, start, timeout = job
+    world, controller, shape, n, seed, variant, start, timeout, extra = job
     from swarm_bullet.runner import run_scenario
 
     sc = load_scenario("fig5_dna.toml", seed=seed)
@@ -39,6 +40,7 @@ def _trial(job):
     params = dict(sc.params)
     if variant:
         params["variant"] = variant
+    params.update(extra)
     sc = replace(sc, n=n, stages=(stage,), start=start, params=params, record_every=1e9, name=f"{shape}-{n}")
     summary, _ = run_scenario(sc, progress=False)
     st = summary["stages"][0]
@@ -67,8 +69,11 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=200.0)
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--plot", default="fig5c.png")
+    ap.add_argument("--params", default="{}", help="JSON overrides of the law's parameters for every trial "
+                    "(ablations), e.g. '{\"slide_below\": 0}'")
     ap.add_argument("--quick", action="store_true", help="3 seeds, n = 50 and 125")
     args = ap.parse_args(argv)
+    extra = json.loads(args.params)
     if args.quick:
         args.seeds, args.n = 3, "50,125"
     shapes = args.shapes.split(",")
@@ -80,7 +85,7 @@ def main(argv=None) -> int:
             ap.error(f"--world: {w!r} is not kinematic or bullet")
     seeds = range(args.seed_start, args.seed_start + args.seeds)
     # the slow cells first (bullet, large n), so that the pool stays busy to the end
-    jobs = [(w, c, s, n, seed, args.variant, args.start, args.timeout) for w in worlds for c in controllers
+    jobs = [(w, c, s, n, seed, args.variant, args.start, args.timeout, extra) for w in worlds for c in controllers
             for s in shapes for n in ns for seed in seeds]
     # and seed by seed, so that a run cut short still covers every cell
     jobs.sort(key=lambda j: (j[0] != "bullet", j[4], -j[3]))
@@ -159,7 +164,7 @@ def main(argv=None) -> int:
         print(f"box plot: {args.plot}")
     print(json.dumps({"benchmark": "fig5", "worlds": worlds, "controllers": controllers,
                       "variant": args.variant or "improved", "start": args.start,
-                      "seeds": args.seeds, "wall_s": round(wall, 1), "cells": cells}))
+                      "seeds": args.seeds, "params": extra, "wall_s": round(wall, 1), "cells": cells}))
     return 0
 
 

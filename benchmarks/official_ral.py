@@ -8,7 +8,8 @@
 
 ROBOT is a .urdf or .urdf.xacro file (as a scenario's [robot] urdf, with --xacro-arg and
 --package-dir) or a built-in profile name; --builtin adds every built-in TurtleBot3 profile.
-Per robot: the derived geometry, `robot check` tracking, then the demo over seeds 0..N-1, and per
+Per robot: the derived geometry, `robot check` tracking, then the demo over seeds S..S+N-1
+(`--first-seed S`, default 0; `--seeds N`), and per
 stage the largest M2 over the seeds, how many seeds converged in under 40 s, the robot-robot
 contacts and the smallest pair distance against 2 r_body. Goal: every stage of every seed under
 40 s, 0 contacts, min distance > 2 r_body.
@@ -130,7 +131,7 @@ def run_robot(label: str, robot, profile, args) -> dict:
           f"omega_max {profile.omega_max:.2f} rad/s; robot check: worst tracking error {100 * tracking:.1f}%",
           flush=True)
     per_seed, r_avoid_used, named, r_avoid_in_summary = [], None, None, None
-    for seed in range(args.seeds):
+    for seed in range(args.first_seed, args.first_seed + args.seeds):
         sc, r_avoid_used = demo_scenario(robot, seed, args.r_avoid, args.timeout, args.stages, profile,
                                          args.extra)
         summary, _ = run_scenario(sc, progress=False)
@@ -174,7 +175,8 @@ def main(argv=None) -> int:
     ap.add_argument("--builtin", action="store_true", help="also run the built-in TurtleBot3 profiles")
     ap.add_argument("--xacro-arg", action="append", metavar="NAME=VALUE", help="for every file given")
     ap.add_argument("--package-dir", action="append", metavar="DIR", help="where package://NAME/ is looked up first")
-    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--seeds", type=int, default=10, help="how many seeds")
+    ap.add_argument("--first-seed", type=int, default=0, help="the first seed (default 0)")
     ap.add_argument("--r-avoid", default="auto", help="auto (default), preset, or a value in m")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="a controller parameter for every run (a number, true/false or a string)")
@@ -210,7 +212,7 @@ def main(argv=None) -> int:
                 if args.package_dir:
                     robot["package_dirs"] = [str(Path(d).resolve()) for d in args.package_dir]
             rows.append(run_robot(Path(spec).name if spec not in ROBOT_PROFILES else spec, robot, profile, args))
-    print(json.dumps({"benchmark": "official_ral", "seeds": args.seeds, "r_avoid": args.r_avoid,
+    print(json.dumps({"benchmark": "official_ral", "seeds": args.seeds, "first_seed": args.first_seed, "r_avoid": args.r_avoid,
                       "params": args.extra, "robots": rows}))
     return 0
 

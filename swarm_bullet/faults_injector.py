@@ -23,9 +23,11 @@
 - comm_range is passed to the controller in `Sensed.comm_range`: a neighbour beyond it is sensed but
   not heard.
 
-The controller's state holds both a robot's own memory and what it broadcasts (the same arrays), so
-a lost or late broadcast is also what the robot itself reads of its own fields: every robot acts on
-the same, delivered, broadcast state.
+Only the fields the controller declares as broadcasts are delayed and lost; the rest of its state is
+the robots' own memory and always fresh. A controller that reads a robot's own broadcast value for
+the robot itself reads it late or lost like its neighbours do, unless it keeps a private copy in a
+field that is not a broadcast (the mean-shift law's `own_memory`). A broadcast field a controller
+leaves None (unused under its parameters) is passed through.
 Actuator noise lives in the worlds (velocity or wheel-speed factor).
 """
 
@@ -188,6 +190,8 @@ class FaultInjector:
         changes = {}
         for name in self.spec.broadcast_fields:
             old, new, quiet = getattr(old_state, name), getattr(state, name), getattr(silent_state, name)
+            if new is None:                                                 # a field the parameters leave unused
+                continue
             shape = (-1,) + (1,) * (np.ndim(new) - 1)
             changes[name] = np.where(dead.reshape(shape), quiet, np.where(lost.reshape(shape), old, new))
         return replace(state, **changes)

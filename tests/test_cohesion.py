@@ -52,9 +52,10 @@ def test_a_goal_is_kept_until_reached_or_taken():
 
 def test_with_climb_closes_a_gap_the_law_leaves_open():
     """Robots on both ends of a line with the centre free: with the climb rule they close up around
-    the centre and the held targets become one piece; the law alone leaves the gap."""
+    the centre and the held targets become one piece; the law alone (without its own spare_targets
+    rule, which closes this gap too: tests/test_meanshift_real.py) leaves the gap."""
     spec = CONTROLLERS["meanshift"]
-    params = spec.make_params("paper-sim", {})
+    params = spec.make_params("paper-sim", {"spare_targets": 0.0})
     parts = {}
     for name, s in (("law", spec), ("climb", with_climb(spec))):
         P = LINE[[0, 1, 2, 6, 7, 8]].copy()

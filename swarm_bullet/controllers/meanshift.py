@@ -53,6 +53,7 @@ from .meanshift_density import LivePairs, live_pairs, local_density, weight
 from .meanshift_commit import keep_shifting
 from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
+from .meanshift_spares import law_targets
 from .meanshift_tables import NeighbourPairs, first_where, gain_of, neighbours_to_targets
 from .meanshift_vacancy import (
     VacancyReports,
@@ -161,6 +162,24 @@ class MeanShiftParams:
                                      "neighbour: no avoidance (16) from it, and it does not count as crowding")
     # a robot knows a neighbour within radio range has failed when it stops broadcasting (Sensed.active); a dead
     # robot stopped between targets otherwise holds a settling robot 0.1 m off its target for good
+    own_memory: bool = rule(True, help="a robot reads its own hop count and vacancy report from its memory, not "
+                            "from its broadcast as the neighbours hear it (late or lost)")
+    # with latency the broadcast a robot's neighbours act on is 3 cycles old; without a private copy the robot
+    # itself acted on its own 3-cycle-old h_i and report (docs/controller.md, "Latency")
+    hop_age: bool = rule(False, help="a robot adds to a neighbour's hop count the control cycles by which that "
+                         "broadcast is older than one (its time stamp), as if it had been relayed on time")
+    # eq. (7) assumes last cycle's h_j; a broadcast a cycles old (latency, lost messages) makes a vanished
+    # blocked robot's hop counts count up a times slower, and settled robots keep shifting along the stale
+    # gradient (8) (docs/controller.md, "Latency"); with every broadcast one cycle old it changes nothing
+    spare_targets: float = rule(0.75, lo=0.0, hi=1.0, help="with m > n targets, the fraction of the m - n spare "
+                                "targets the law leaves out: the deepest in the target graph; 0 = off")
+    # meanshift_spares: free targets otherwise end anywhere, and cut a one-robot-wide strand in two
+    # (docs/controller.md, "Failures with spare targets")
+    slide_below: float = rule(0.05, lo=0.0, hi=1.0, help="a robot that the pairwise bound slows below this "
+                              "fraction of its velocity slides along the neighbour instead (the \"slide\" bound); 0 = off")
+    # robots pressing on one another at the bound from either side otherwise all stop for good: seen with
+    # TurtleBot3 Waffle Pis (r_body 0.2377 m at spacing 0.6 m), two robots pushing toward a free target behind
+    # a third that captures its own (docs/robots.md, "Large robots")
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
 
@@ -213,7 +232,8 @@ class MeanShiftParams:
                        target_margin=0.0, capture_priority=False, vacancy_queue=False,
                        vacancy_guidance=False, vacancy_memory=False, escape_yields=False, vacancy_skip_seen=False,
                        shift_follow=False, capture_gain=0.0, capture_unique=False,
-                       shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False)
+                       shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False,
+                       slide_below=0.0, own_memory=False, hop_age=False, spare_targets=0.0)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -240,11 +260,24 @@ class MeanShiftState:
     spacing: float = 1.0       # l: the smallest distance between two targets of Q (not a broadcast)
     shift_goal: np.ndarray | None = None  # (n,) int: the target the robot shifted toward last cycle (-1: none);
     #                                       its own memory (shift_commit), not a broadcast
+    own_hop: np.ndarray | None = None     # (n,) int: h_i as the robot itself computed it last cycle (own_memory;
+    #                                       not a broadcast, so never late or lost); None: read hop_count
+    hop_stamp: np.ndarray | None = None   # (n,) time the robot computed the hop_count it broadcast (hop_age;
+    #                                       None: not stamped)
+    own_vacancy_hop: np.ndarray | None = None    # the robot's own last vacancy report (own_memory), likewise:
+    own_vacancy_at: np.ndarray | None = None     # as vacancy_hop, vacancy_at, vacancy_stamp
+    own_vacancy_stamp: np.ndarray | None = None
 
 
 def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Generator) -> MeanShiftState:
-    """Algorithm 1's initial state: h_i(t_0) = n for every robot."""
-    tree = cKDTree(np.asarray(targets, dtype=float))
+    """Algorithm 1's initial state: h_i(t_0) = n for every robot. The target tree holds the targets the
+    law runs on: Q, or with `spare_targets` and m > n the n of them meanshift_spares.law_targets keeps."""
+    Q = np.asarray(targets, dtype=float)
+    tree = cKDTree(Q)
+    spacing = float(tree.query(Q, k=2)[0][:, 1].min()) if len(Q) > 1 else 1.0
+    spare = int(np.floor(params.resolved().spare_targets * max(len(Q) - n, 0) + 1e-9))
+    if spare > 0:
+        tree = cKDTree(Q[law_targets(Q, n, spacing, spare)])
     return MeanShiftState(
         hop_count=np.full(n, n, dtype=np.int64),
         vacancy_hop=np.full(n, n, dtype=np.int64),
@@ -255,9 +288,26 @@ def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Ge
         shifting=np.zeros(n, bool),
         target_tree=tree,
         shift_goal=np.full(n, -1, dtype=np.int64),
-        spacing=float(tree.query(tree.data, k=2)[0][:, 1].min()) if len(targets) > 1 else 1.0,
+        **(own_memory_init(n) if params.resolved().own_memory else {}),
+        hop_stamp=np.full(n, -np.inf) if params.resolved().hop_age else None,
+        spacing=spacing,
     )
 
+
+def own_memory_init(n: int) -> dict:
+    """The initial private copies of `own_memory`: h_i = n and no vacancy report, as the broadcasts."""
+    return {"own_hop": np.full(n, n, dtype=np.int64), "own_vacancy_hop": np.full(n, n, dtype=np.int64),
+            "own_vacancy_at": np.full((n, 2), np.nan), "own_vacancy_stamp": np.full(n, -np.inf)}
+
+
+def own_reads(state: MeanShiftState, p: MeanShiftParams) -> tuple[np.ndarray, VacancyReports | None]:
+    """What a robot reads of its own last cycle: its h_i and its vacancy report. With `own_memory`, its
+    private copies; else its broadcast fields as delivered (late or lost like anyone's; report None:
+    the relay reads the broadcasts)."""
+    if p.own_memory and state.own_hop is not None:
+        return state.own_hop, VacancyReports(state.own_vacancy_hop, state.own_vacancy_at, state.own_vacancy_stamp,
+                                             as_complex(state.own_vacancy_at))
+    return state.hop_count, None
 
 
 def hop_gradient(P: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
@@ -317,11 +367,23 @@ def heard_value(values: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     return values[j]
 
 
-def hop_counts(heard: NeighbourPairs, h_prev: np.ndarray, n: int, p: MeanShiftParams
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def aged_by(hop_stamp: np.ndarray | None, heard: NeighbourPairs, sensed: Sensed, p: MeanShiftParams
+            ) -> np.ndarray | None:
+    """`hop_age`: per heard pair, the control cycles by which j's hop count broadcast is older than the one
+    cycle (7) assumes (from the time stamp it carries; 0 for a fresh one; None: nothing to add)."""
+    if not p.hop_age or hop_stamp is None or not len(heard.j):
+        return None
+    age = float(sensed.t) - hop_stamp[heard.j]                              # -inf stamp (never heard): h_j = n
+    extra = np.floor(np.minimum(age, 1e9) / max(float(sensed.dt), 1e-9) + 0.5) - 1.0
+    return np.maximum(extra, 0.0).astype(np.int64) if (extra > 0).any() else None
+
+
+def hop_counts(heard: NeighbourPairs, h_prev: np.ndarray, n: int, p: MeanShiftParams,
+               aged: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eq. (7) for a robot that is not blocked: h_i = min over j in N_i of h_j (last cycle's broadcasts) + 1,
-    capped at n. Returns (h_j per heard pair, h_i^min over j != i (inf: no neighbour), that h_i)."""
-    h_prev_j = h_prev[heard.j]
+    capped at n. `aged` (hop_age): cycles added to each heard pair's h_j. Returns (h_j per heard pair,
+    h_i^min over j != i (inf: no neighbour), that h_i)."""
+    h_prev_j = h_prev[heard.j] if aged is None else np.minimum(h_prev[heard.j] + aged, n)
     h_min = group_min(h_prev_j.astype(float), heard.i, n, empty=np.inf)  # min over j in N_i, j != i
     h_min_eq7 = np.minimum(h_min, h_prev) if p.self_in_neighbourhood else h_min
     return h_prev_j, h_min, np.minimum(h_min_eq7 + 1, n)
@@ -470,7 +532,7 @@ def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams, active: np.nda
 def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: NeighbourPairs, target_tree: Any,
                   shifting_before: np.ndarray, grad: np.ndarray, gnorm: np.ndarray, capturing: np.ndarray,
                   shifting: np.ndarray, mean_shift: np.ndarray, h_prev: np.ndarray, spacing: float, gain: Any,
-                  n: int, p: MeanShiftParams, goal: np.ndarray | None = None) -> None:
+                  n: int, p: MeanShiftParams, goal: np.ndarray | None = None, h_own: np.ndarray | None = None) -> None:
     """`shift_follow` (improved): a settled robot that would shift (capturing, a blocked robot within reach,
     h_i < n) also moves onto an adjacent target (within 1.5 l) that a neighbour j broadcast last cycle it is
     leaving ("shifting") and is still on (j's nearest target, within the capture radius, with j the robot
@@ -480,13 +542,15 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     hop count is above i's own is followed: h rises strictly along every chain of followers, so they
     cannot form a ring that circulates for good (seen in a maze). Updates `mean_shift`, `capturing` and
     `shifting` in place; `shifting_before`: last cycle's "shifting" broadcasts; `nb`: the sensed
-    neighbour pairs. The candidates start from the few shifting neighbours."""
-    ready = capturing & ~shifting & (h_prev < n) & (gnorm > 0)
+    neighbour pairs; `h_prev`: the hop counts the neighbours broadcast, `h_own`: each robot's own last h_i
+    (own_memory; None: h_prev). The candidates start from the few shifting neighbours."""
+    h_own = h_prev if h_own is None else h_own
+    ready = capturing & ~shifting & (h_own < n) & (gnorm > 0)
     pairs = (ready[heard.i] & heard_value(shifting_before, heard.i, heard.j)).nonzero()[0]
     if not len(pairs):
         return
     i, j = heard.i[pairs], heard.j[pairs]
-    up = heard_value(h_prev, i, j) > h_prev[i]                              # hop counts rise along a chain: no ring
+    up = heard_value(h_prev, i, j) > h_own[i]                               # hop counts rise along a chain: no ring
     i, j = i[up], j[up]
     if not len(i):
         return
@@ -529,6 +593,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     p = params.resolved()
     P = np.asarray(sensed.positions, dtype=float)
     Q = np.asarray(sensed.targets, dtype=float)
+    if len(state.target_tree.data) != len(Q):                              # spare_targets: the law's own Q
+        Q = state.target_tree.data
     n = len(P)
     active = np.ones(n, bool) if sensed.active is None else np.asarray(sensed.active, bool)
 
@@ -544,21 +610,22 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     blocked = None                                                          # "no-weight": decided with the weights
     if p.blocked_rule == "occupied":                                        # eq. (6), over every pair of Q_i
         blocked = has_targets & (np.bincount(ri, weights=(~occupied).astype(float), minlength=n) == 0)
-    h_prev = state.hop_count
-    h_prev_j, h_min, h_common = hop_counts(heard, h_prev, n, p)            # (7)
+    h_prev, (h_own, own_report) = state.hop_count, own_reads(state, p)    # the neighbours' h_j; i's own h_i
+    h_prev_j, h_min, h_common = hop_counts(heard, h_prev, n, p,
+                                           aged_by(state.hop_stamp, heard, sensed, p))  # (7)
     live = live_pairs(P, Q, ri, tk, td, density, n, p)
     if p.capture_past_failed and not active.all():                          # a failed body's target is taken
         live = drop_covered_targets(live, P, Q, active, p.r_s, 2 * p.r_body + p.body_clearance)
-    h_new, w, grad, gnorm, cos = roles_and_weights(P, heard, h_prev, h_prev_j, h_min, h_common, live, blocked,
+    h_new, w, grad, gnorm, cos = roles_and_weights(P, heard, h_own, h_prev_j, h_min, h_common, live, blocked,
                                              has_targets, n, p)             # (7)-(10), (15)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     gain = capture_gains(nb, n, p, None if active.all() or not p.capture_past_failed else active)
     goal = np.full(n, -1, np.int64) if p.shift_commit else None
-    capturing, shifting = capture_and_shift(live, w, gnorm, cos, mean_shift, h_prev, state.spacing, gain, n, p,
+    capturing, shifting = capture_and_shift(live, w, gnorm, cos, mean_shift, h_own, state.spacing, gain, n, p,
                                             P, Q, nb, goal)
     if p.shift_follow and p.shift_angle > 0 and p.capture:
         follow_shifts(P, Q, heard, nb, state.target_tree, state.shifting, grad, gnorm, capturing, shifting,
-                      mean_shift, h_prev, state.spacing, gain, n, p, goal)
+                      mean_shift, h_prev, state.spacing, gain, n, p, goal, h_own)
     if goal is not None and state.shift_goal is not None:
         keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, mean_shift, gain,
                       lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n))
@@ -568,7 +635,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     reports = VacancyReports(state.vacancy_hop, state.vacancy_at, state.vacancy_stamp, None)
     escape = np.zeros((n, 2))
     if p.vacancy_speed > 0:
-        reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p)
+        reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report)
         stuck = (has_targets & ~positive) | (outside if p.vacancy_guidance else False)
         escape = vacancy_escape(P, reports, stuck, state, heard, n, p)
         if p.earshot_speed > 0 and sensed.comm_range is not None:
@@ -580,19 +647,38 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     guidance[escaping] = 0.0                                                # the report replaces (13)
 
     # collision avoidance (16) over j in N_i with d_ij <= r_avoid (never i itself), then the bound
-    include = ~(capturing[nb.i] & ~capturing[nb.j]) if p.capture_priority else None  # capturers ignore others
-    if p.capture_past_failed and not active.all():                          # ... and failed neighbours
-        past = ~(capturing[nb.i] & ~active[nb.j])
-        include = past if include is None else include & past
-    avoidance = avoidance_velocity(P, nb.i, nb.j, nb.dist, p.r_avoid, p.kappa_c, include, nb.offset)
+    avoidance = avoidance_velocity(P, nb.i, nb.j, nb.dist, p.r_avoid, p.kappa_c, avoided_pairs(nb, capturing, active, p),
+                                   nb.offset)
     v = guidance + mean_shift + avoidance + escape                          # eq. (11)
     v = bound_velocity(v, P, nb.i, nb.j, nb.dist, sensed.dt, p.r_body, p.v_max, rule=p.speed_bound,
-                       margin=p.bound_margin, clearance=p.body_clearance, offsets=nb.offset)  # (17)-(18)
+                       margin=p.bound_margin, clearance=p.body_clearance, offsets=nb.offset,
+                       slide_below=p.slide_below)                            # (17)-(18)
     v[~active] = 0.0
     return v, MeanShiftState(hop_count=h_new, vacancy_hop=reports.hop, vacancy_at=reports.at,
                              vacancy_stamp=reports.stamp, escaping=escaping, capturing=capturing, shifting=shifting,
                              target_tree=state.target_tree, spacing=state.spacing,
-                             shift_goal=None if goal is None else np.where(shifting, goal, -1))
+                             shift_goal=None if goal is None else np.where(shifting, goal, -1),
+                             hop_stamp=np.full(n, float(sensed.t)) if p.hop_age else None,
+                             **(own_memory_of(h_new, reports) if p.own_memory else {}))
+
+
+def avoided_pairs(nb: NeighbourPairs, capturing: np.ndarray, active: np.ndarray, p: MeanShiftParams
+                  ) -> np.ndarray | None:
+    """Which neighbour pairs the avoidance (16) sums over (None: every pair within r_avoid):
+    `capture_priority` leaves out a capturing robot's non-capturing neighbours, `capture_past_failed`
+    a capturing robot's failed neighbours."""
+    include = ~(capturing[nb.i] & ~capturing[nb.j]) if p.capture_priority else None
+    if p.capture_past_failed and not active.all():
+        past = ~(capturing[nb.i] & ~active[nb.j])
+        include = past if include is None else include & past
+    return include
+
+
+def own_memory_of(h_new: np.ndarray, reports: VacancyReports) -> dict:
+    """The private copies `own_memory` keeps of this cycle's h_i and vacancy report (fresh copies: the
+    broadcast arrays are delayed or kept by the fault layer on their own)."""
+    return {"own_hop": h_new.copy(), "own_vacancy_hop": np.array(reports.hop, copy=True),
+            "own_vacancy_at": np.array(reports.at, copy=True), "own_vacancy_stamp": np.array(reports.stamp, copy=True)}
 
 
 make_params = make_params_for("meanshift", MeanShiftParams, PRESETS)
@@ -600,5 +686,5 @@ make_params = make_params_for("meanshift", MeanShiftParams, PRESETS)
 SPEC = ControllerSpec(
     name="meanshift", params_type=MeanShiftParams, presets=PRESETS, init=init, step=step, make_params=make_params,
     # every per-robot field of MeanShiftState is what the robot broadcast (message loss acts on them)
-    broadcast_fields=("hop_count", "vacancy_hop", "vacancy_at", "vacancy_stamp", "escaping", "capturing", "shifting"),
+    broadcast_fields=("hop_count", "hop_stamp", "vacancy_hop", "vacancy_at", "vacancy_stamp", "escaping", "capturing", "shifting"),
 )

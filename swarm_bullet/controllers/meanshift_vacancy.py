@@ -32,42 +32,57 @@ class VacancyReports(NamedTuple):
 
 
 def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray,
-                   stamp: np.ndarray | None = None) -> np.ndarray:
+                   stamp: np.ndarray | None = None, private: bool = False) -> np.ndarray:
     """Per robot i, the relay candidate j (over the pairs (ci, cj), each j at most once per i) whose
     vacancy report wins: the freshest `stamp` (if given), then the fewest `hop`s, then the lowest j;
     -1 for a robot with no candidate. Two group extrema instead of a sort: hop (n + 1) + j orders by
-    (hop, j) exactly, and its minimum names j."""
+    (hop, j) exactly, and its minimum names j. `private`: candidate n + i is robot i's own memory
+    (relay_candidates); it ranks as i (i is never its own neighbour) and is returned as n + i."""
+    rank = np.where(cj >= n, cj - n, cj) if private else cj
+    h = hop[cj]
     if stamp is not None:
         s = stamp[cj]
         freshest = np.full(n, -np.inf)
         np.maximum.at(freshest, ci, s)
         alive = (s == freshest[ci]).nonzero()[0]
-        ci, cj = ci[alive], cj[alive]
-    key = hop[cj] * (n + 1) + cj
+        ci, rank, h = ci[alive], rank[alive], h[alive]
+    key = h * (n + 1) + rank
     none = (n + 1) ** 2                                                     # above every key: hop <= n, j < n
     best = np.full(n, none)
     np.minimum.at(best, ci, key)
-    return np.where(best < none, best % (n + 1), -1)
+    won = np.where(best < none, best % (n + 1), -1)
+    if private:
+        won = np.where(won == np.arange(n), won + n, won)                   # i itself: its memory
+    return won
 
 
-def relay_candidates(heard: NeighbourPairs, n: int, memory: bool) -> tuple[np.ndarray, np.ndarray]:
+def relay_candidates(heard: NeighbourPairs, n: int, memory: bool, private: bool = False
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """The (i, j) pairs whose report robot i may adopt: the neighbours it hears, and (`vacancy_memory`)
-    itself, so that a robot no neighbour reaches keeps its own last report."""
+    itself, so that a robot no neighbour reaches keeps its own last report; with `private` its own
+    report is candidate n + i (its memory) instead of i (its broadcast)."""
     if memory:
-        return np.concatenate((heard.i, np.arange(n))), np.concatenate((heard.j, np.arange(n)))
+        return np.concatenate((heard.i, np.arange(n))), np.concatenate((heard.j, np.arange(n) + (n if private else 0)))
     return heard.i, heard.j
 
 
 def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, state: MeanShiftState,
-                  heard: NeighbourPairs, t_now: float, n: int, p: MeanShiftParams) -> VacancyReports:
+                  heard: NeighbourPairs, t_now: float, n: int, p: MeanShiftParams,
+                  own: VacancyReports | None = None) -> VacancyReports:
     """This cycle's vacancy reports: a robot that sees a vacancy (a target in range with positive weight
     that is not the one it is on) reports the nearest one (hop 0, now); else it relays the winning report
-    of `freshest_relay` one hop older; else none."""
+    of `freshest_relay` one hop older; else none. `own` (own_memory): each robot's own last report, which
+    it reads as its own relay candidate (vacancy_memory) instead of its broadcast as delivered."""
     free = (w > 0) & (live.dist > p.delta_1)
     first = first_where(live.robot, free)                                   # nearest free target first
     seer = live.robot[first]                                                # the robots that see a vacancy
     hop_prev, at_prev, stamp_prev = state.vacancy_hop, state.vacancy_at, state.vacancy_stamp
-    ci, cj = relay_candidates(heard, n, p.vacancy_memory)
+    if own is not None:
+        # the robot is its own candidate through index n + i, its memory, after the n broadcasts: the candidate
+        # order (by index) counts it as i (freshest_relay), so ties resolve as with the broadcasts
+        hop_prev, stamp_prev = np.r_[hop_prev, own.hop], np.r_[stamp_prev, own.stamp]
+        at_prev = np.r_[at_prev, own.at]
+    ci, cj = relay_candidates(heard, n, p.vacancy_memory, own is not None)
     if p.vacancy_skip_seen:
         # a report of a vacancy inside i's own range is one i sees taken (else i would see it free and report
         # it itself): not a candidate, so i adopts the next freshest instead of chasing it
@@ -76,7 +91,8 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
         ci, cj = ci[keep], cj[keep]
     # the candidate with the smallest broadcast vacancy hop count, ties to the lowest index ("hop"),
     # after the freshest report first ("stamped")
-    relay = freshest_relay(ci, cj, n, hop_prev, stamp_prev if p.vacancy_relay == "stamped" else None)
+    relay = freshest_relay(ci, cj, n, hop_prev, stamp_prev if p.vacancy_relay == "stamped" else None,
+                           own is not None)
     has_relay = relay >= 0
     r = np.maximum(relay, 0)                                                # the relay j (0: none, masked below)
     relay_hop = np.where(has_relay, hop_prev[r], n)

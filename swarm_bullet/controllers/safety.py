@@ -102,7 +102,8 @@ def slide_off(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.ndarr
 
 def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd: np.ndarray,
                    dt: float, r_body: float, v_max: float, rule: str = "pairwise",
-                   margin: float = 0.95, clearance: float = 0.0, offsets: np.ndarray | None = None) -> np.ndarray:
+                   margin: float = 0.95, clearance: float = 0.0, offsets: np.ndarray | None = None,
+                   slide_below: float = 0.0) -> np.ndarray:
     """The velocity bound: eqs. (17)-(18) (rule "paper") or the per-neighbour closing limit ("pairwise").
 
     "paper": |v_i| <= min(v_max, min_j (d_ij - 2 r_body) / dt).
@@ -113,6 +114,9 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
     "slide": "pairwise" on v_i less the part of its closing speed toward each neighbour beyond what
     that neighbour allows (`slide_off`): the robot slides along the neighbour instead of stopping;
     the "pairwise" scaling then runs on the result, so every pair keeps the same guarantee.
+    `slide_below` ("pairwise" only): a robot whose velocity "pairwise" scales below this fraction gets
+    the "slide" result instead (it would all but stop); each robot's result keeps the pairwise guarantee
+    on its own, so mixing them per robot keeps it for every pair.
     `offsets`: p_i - p_j per pair (neighbour_pairs(..., offsets=True)), else computed from `positions`.
     """
     n = len(v)
@@ -139,8 +143,25 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         bind = (closing > allowed).nonzero()[0]
         if len(bind):
             scale = group_min(allowed[bind] / np.maximum(closing[bind], 1e-12), i[bind], n, empty=1.0)
-            v = v * np.minimum(scale, 1.0)[:, None]
+            v_scaled = v * np.minimum(scale, 1.0)[:, None]
+            if rule == "pairwise" and slide_below > 0 and (scale < slide_below).any():
+                v_scaled = slide_stalled(v, v_scaled, scale < slide_below, positions, ni, nj, nd, dt, r_body,
+                                         v_max, margin, clearance, offsets)
+            v = v_scaled
         v_in = v_max
     speed = np.hypot(v[:, 0], v[:, 1])
     factor = np.where(speed > v_in, v_in / np.maximum(speed, 1e-12), 1.0)       # (18)
     return v * factor[:, None]
+
+
+def slide_stalled(v: np.ndarray, v_scaled: np.ndarray, stalled: np.ndarray, positions: np.ndarray, ni: np.ndarray,
+                  nj: np.ndarray, nd: np.ndarray, dt: float, r_body: float, v_max: float, margin: float,
+                  clearance: float, offsets: np.ndarray | None) -> np.ndarray:
+    """`v_scaled` (the "pairwise" result) with the rows of the `stalled` robots replaced by the "slide"
+    bound of their velocity `v`, over their own pairs only."""
+    sel = stalled[ni].nonzero()[0]
+    slid = bound_velocity(v, positions, ni[sel], nj[sel], nd[sel], dt, r_body, v_max, rule="slide", margin=margin,
+                          clearance=clearance, offsets=None if offsets is None else offsets[sel])
+    out = v_scaled.copy()
+    out[stalled] = slid[stalled]
+    return out
