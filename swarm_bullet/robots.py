@@ -220,7 +220,8 @@ def avoidance_range(r_avoid: float, r_body: float, spacings: list[float]) -> flo
     two robots already stand at the bound, and the bound stops them dead. Measured with the official
     TurtleBot3 Waffle Pi (r_body 0.2377 m, bound distance 0.495 m) on R -> A -> L at spacing 0.6 m,
     seeds 0-9, stages done in under 40 s: kinematic world, r_avoid 0.5 -> 6 of 30, 0.55 -> 18,
-    0.6 -> 28; bullet world, 0.5 -> 10, 0.6 -> 29 (benchmarks/official_ral.py). A range beyond the
+    0.6 -> 28; bullet world, 0.5 -> 10, 0.6 -> 29 (benchmarks/official_ral.py; the last stall went
+    with the law's `slide_below`: 30 of 30, and 60 of 60 on seeds 0-19). A range beyond the
     spacing makes robots on neighbouring targets push each other off (0.73: 0 of 30).
 
     So: r_avoid is raised to 2 r_body + AVOID_BEYOND_BODY (the paper's own margin), but never past

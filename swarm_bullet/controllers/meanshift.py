@@ -21,7 +21,7 @@ lists from cKDTree; no Python loop runs over robots.
 `guidance_velocity` (12)-(13) -> `vacancy_relay`, `vacancy_escape`, `yield_to_capturers`
 (meanshift_vacancy.py), `approach_unheard` (meanshift_radio.py) -> avoidance (16) and the bound
 (17)-(18) (safety.py). The density lives in meanshift_density.py, the sorted pair tables in
-meanshift_tables.py.
+meanshift_tables.py; with m > n targets, `init` picks the law's own target set (meanshift_spares.py).
 
 Two readings are implemented, selected by `MeanShiftParams.variant`:
 
@@ -34,7 +34,10 @@ Two readings are implemented, selected by `MeanShiftParams.variant`:
   broadcast h_i; a per-neighbour collision bound; a distance factor in the mean-shift weights;
   capture of a target within a capture radius; a time-stamped vacancy relay that leads robots that see no
   free target toward robots that do; and the "shift": a settled robot near blocked robots steps onto
-  a free target along its hop gradient (8), so the vacancy walks toward them.
+  a free target along its hop gradient (8), so the vacancy walks toward them. For large robots and
+  real conditions: a robot the bound would all but stop slides (`slide_below`); with m > n the
+  deepest spare targets stay free (`spare_targets`); a robot reads its own last state from memory,
+  not from its late broadcast (`own_memory`).
 """
 
 from __future__ import annotations
