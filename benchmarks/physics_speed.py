@@ -23,7 +23,11 @@ Fig. 5 star scenario (paper-sim robot, start "around") in the bullet world with 
 T2 simulated seconds (``--timeouts T1 T2``). The clock is read after every world step: cost = CPU
 s of this process from the first step at or after T1 to the last step, over the simulated time
 between them, so loading, the first steps and the run's final metrics are left out; RTF =
-1 / cost. With ``--baseline`` both trees run the same scenario alternately.
+1 / cost. With ``--baseline`` both trees run the same scenario alternately. ``--versus KEY=VALUE``
+(repeatable) instead compares this tree's options with and without those keys, alternately, by
+wall-clock time, and checks that both give the same run (final M1, contacts, min pair distance):
+
+    python benchmarks/physics_speed.py --formation --n 350 1000 --repeat 2 --set robots_per_client=100 --versus workers=2
 """
 
 from __future__ import annotations
@@ -123,10 +127,10 @@ def step_clock(world_cls, mark: float):
 
     def step(self, velocities):
         orig(self, velocities)
-        t, c = self.time, time.process_time()
+        t, c, w = self.time, time.process_time(), time.perf_counter()
         if "t0" not in rec and t >= mark - 1e-9:
-            rec["t0"], rec["c0"] = t, c
-        rec["t1"], rec["c1"] = t, c
+            rec["t0"], rec["c0"], rec["w0"] = t, c, w
+        rec["t1"], rec["c1"], rec["w1"] = t, c, w
 
     world_cls.step = step
     try:
@@ -155,8 +159,40 @@ def formation_run(n: int, timeout: float, impl_pkg=None, shape: str = "star", se
     st = summary["stages"][0]
     span = clock.get("t1", 0.0) - clock.get("t0", 0.0)
     cost = (clock["c1"] - clock["c0"]) / span if span > 0 else float("nan")
+    wall_cost = (clock["w1"] - clock["w0"]) / span if span > 0 else float("nan")
     return {"wall_s": wall, "cpu_s": cpu, "sim_s": st["sim_time_s"], "contacts": st["robot_contacts"],
-            "converged": st["converged"], "cost": cost, "span_s": span}
+            "converged": st["converged"], "cost": cost, "wall_cost": wall_cost, "span_s": span,
+            "final_m1": st["final_m1"], "min_pair_distance": st["min_pair_distance_m"]}
+
+
+def versus_speed(ns, timeouts, repeat, options, versus) -> list[dict]:
+    """Wall-clock cost per simulated second of formation runs with ``options`` (A) and with
+    ``options`` + ``versus`` (B), alternately in this process (e.g. versus = {"workers": 2}: the
+    workers' CPU time is not this process's, so the comparison is by wall clock)."""
+    t1, t2 = timeouts
+    both = {**options, **versus}
+    print(f"formation runs (star, paper-sim, start around), stage timeout {t2:g} s, timed from {t1:g} s")
+    print(f"A = {options or 'defaults'}, B = {both}; wall s per simulated s; speed-up = A / B")
+    print(f"{'n':>5} {'A wall':>8} {'B wall':>8} {'A cpu':>8} {'B cpu':>8} {'speed-up':>9} {'same run':>8}")
+    formation_run(ns[0], t1, options=both)                  # warm-up: imports, shape files
+    rows = []
+    for n in ns:
+        a, b = [], []
+        for _ in range(max(1, repeat)):
+            a.append(formation_run(n, t2, options=options, mark=t1))
+            b.append(formation_run(n, t2, options=both, mark=t1))
+        ratios = [x["wall_cost"] / y["wall_cost"] for x, y in zip(a, b)]
+        same = all(x["final_m1"] == y["final_m1"] and x["contacts"] == y["contacts"]
+                   and x["min_pair_distance"] == y["min_pair_distance"] for x, y in zip(a, b))
+        row = {"n": n, "a_wall": [x["wall_cost"] for x in a], "b_wall": [y["wall_cost"] for y in b],
+               "a_cpu": [x["cost"] for x in a], "b_cpu": [y["cost"] for y in b],
+               "speedups": ratios, "speedup_median": float(np.median(ratios)), "same_results": same,
+               "contacts": [x["contacts"] for x in a]}
+        med = {k: float(np.median(row[k])) for k in ("a_wall", "b_wall", "a_cpu", "b_cpu")}
+        print(f"{n:>5} {med['a_wall']:>8.3f} {med['b_wall']:>8.3f} {med['a_cpu']:>8.3f} {med['b_cpu']:>8.3f} "
+              f"{'x%.2f' % row['speedup_median']:>9} {str(same):>8}", flush=True)
+        rows.append(row)
+    return rows
 
 
 def formation_speed(ns, timeouts, repeat, base_pkg, options) -> list[dict]:
@@ -247,6 +283,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeouts", type=float, nargs=2, default=[1.0, 4.0], metavar=("T1", "T2"))
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a BulletSettings option for this tree's world (repeatable), e.g. solver_batch=256")
+    ap.add_argument("--versus", action="append", default=[], metavar="KEY=VALUE",
+                    help="with --formation: A/B of this tree's options, B adds these (e.g. workers=2)")
     ap.add_argument("--baseline", metavar="DIR",
                     help="another checkout to compare with: runs alternate, RTF ratios printed")
     args = ap.parse_args(argv)
@@ -254,17 +292,24 @@ def main(argv: list[str] | None = None) -> int:
     for item in args.set:
         key, _, value = item.partition("=")
         options[key] = json.loads(value)
+    versus = {}
+    for item in args.versus:
+        key, _, value = item.partition("=")
+        versus[key] = json.loads(value)
     if args.formation:
         base_pkg = load_checkout(args.baseline) if args.baseline else None
         timeouts = [0.3, 0.8] if args.quick else args.timeouts
         ns = [10] if args.quick and args.n == [10, 50, 200, 350] else args.n
-        rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options)
+        if versus:
+            rows = versus_speed(ns, timeouts, args.repeat, options, versus)
+        else:
+            rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options)
         try:
             load = list(os.getloadavg())
         except OSError:
             load = None
         print(json.dumps({"benchmark": "physics_speed", "mode": "formation", "timeouts": timeouts,
-                          "options": options, "baseline": args.baseline, "load_average": load,
+                          "options": options, "versus": versus, "baseline": args.baseline, "load_average": load,
                           "formation": rows}))
         return 0
     base = load_baseline(args.baseline) if args.baseline else None

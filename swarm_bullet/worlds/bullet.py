@@ -60,6 +60,7 @@ from .bullet_engine import (
     GROUND,
     BulletSettings,
     add_island_anchor,
+    connect_direct,
     hold_anchors,
     island_groups,
     make_settings,
@@ -98,6 +99,15 @@ class BulletWorld(ContactSensing):
     senses_contacts = True
     can_freeze = True
     has_gui = True
+
+    def __new__(cls, *args, gui: bool = False, settings: BulletSettings | None = None, **options):
+        # workers > 1: the region clients run in worker processes (bullet_parallel)
+        workers = options.get("workers", settings.workers if settings is not None else 1)
+        if cls is BulletWorld and not gui and isinstance(workers, int) and workers > 1:
+            from .bullet_parallel import ParallelBulletWorld
+
+            cls = ParallelBulletWorld
+        return super().__new__(cls)
 
     def __init__(
         self,
@@ -142,8 +152,7 @@ class BulletWorld(ContactSensing):
                 # a clean view: no side panels; the camera is framed on the robots at reset
                 p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=self.client)
         else:
-            with quiet_stdout():      # connect() prints pybullet's build time to stdout
-                self.client = p.connect(p.DIRECT)
+            self.client = connect_direct()
         if self.client < 0:
             raise RuntimeError("could not connect to pybullet")
         self._closed = False
@@ -268,17 +277,15 @@ class BulletWorld(ContactSensing):
     def _use_clients(self, k: int) -> None:
         """Connect (or disconnect) DIRECT clients so that there are k; client 0 is the first one."""
         while len(self._cids) < k:
-            with quiet_stdout():
-                cid = p.connect(p.DIRECT)
+            cid = connect_direct()
             if cid < 0:
                 raise RuntimeError("could not connect to pybullet")
             self._cids.append(cid)
         while len(self._cids) > k:
             p.disconnect(physicsClientId=self._cids.pop())
 
-    def reset(self, positions: np.ndarray, headings: np.ndarray) -> None:
-        """Remove everything and spawn one robot per row of ``positions`` at ``headings``."""
-        self._check_open()
+    @staticmethod
+    def _checked_start(positions, headings) -> tuple[np.ndarray, np.ndarray]:
         pos = np.asarray(positions, dtype=float)
         head = np.asarray(headings, dtype=float).reshape(-1)
         if pos.ndim != 2 or pos.shape[1] != 2 or pos.shape[0] != head.shape[0]:
@@ -286,6 +293,12 @@ class BulletWorld(ContactSensing):
                              f"{pos.shape} and {head.shape}")
         if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(head))):
             raise InputError("reset positions and headings must be finite")
+        return pos, head
+
+    def reset(self, positions: np.ndarray, headings: np.ndarray) -> None:
+        """Remove everything and spawn one robot per row of ``positions`` at ``headings``."""
+        self._check_open()
+        pos, head = self._checked_start(positions, headings)
         n = pos.shape[0]
         k = 1 if self.gui else client_count(n, self.settings.robots_per_client)
         self._use_clients(k)
@@ -473,16 +486,15 @@ class BulletWorld(ContactSensing):
         for pool in self._ghosts:     # ghosts are placed again by the next period's plan
             pool.keep_only(set())
         wheels = self._wheel_idx
+        # every leaving robot is removed before any arriving one is loaded (body ids are reused,
+        # so this order makes them the same whichever process runs a client: bullet_parallel)
+        states = {}
         for i in moving.tolist():
-            old, new = self._cids[self._owner[i]], self._cids[owner[i]]
-            state = capture_state(old, int(self._bodies[i]), wheels)
+            old = self._cids[self._owner[i]]
+            states[i] = capture_state(old, int(self._bodies[i]), wheels)
             p.removeBody(int(self._bodies[i]), physicsClientId=old)
-            with quiet_stdout():
-                body = self._load_robot(new, 0.0, 0.0, (0.0, 0.0, 0.0, 1.0))
-            bits = self._anchor_bits[owner[i]]
-            self._configure_robot(new, body, bits[-1] if bits else 0)
-            restore_state(new, body, wheels, state)
-            self._bodies[i] = body
+        for i in moving.tolist():
+            self._bodies[i] = self._arrive(self._cids[owner[i]], self._anchor_bits[owner[i]], states[i])
         self._owner = owner
         self._handovers += len(moving)
         self._update_members()
@@ -490,6 +502,14 @@ class BulletWorld(ContactSensing):
         force = np.zeros(self._n, dtype=bool)
         force[moving] = True
         self._send_wheel_targets(*self._sent, force=force)
+
+    def _arrive(self, cid: int, bits: list[int], state: tuple) -> int:
+        """Load a handed-over robot in client ``cid`` (anchor bits ``bits``) with its ``state``."""
+        with quiet_stdout():
+            body = self._load_robot(cid, 0.0, 0.0, (0.0, 0.0, 0.0, 1.0))
+        self._configure_robot(cid, body, bits[-1] if bits else 0)
+        restore_state(cid, body, self._wheel_idx, state)
+        return body
 
     def _kdtree(self) -> cKDTree:
         """A k-d tree on the current positions (shared by U5 and the contact pairs of a step)."""

@@ -28,6 +28,35 @@ from .base import Contact
 from .bullet_engine import p
 
 
+def ghost_needs(i: np.ndarray, j: np.ndarray, first: np.ndarray, own: np.ndarray, k: int) -> list[dict[int, int]]:
+    """Per client: robot -> the first physics step its ghost is needed from there, for the candidate
+    pairs (i, j) with their first steps whose robots are in different clients (``own``); robots in
+    ascending order (the order the ghosts are made and placed in)."""
+    cross = own[i] != own[j]
+    robot = np.concatenate([j[cross], i[cross]])
+    where = np.concatenate([own[i[cross]], own[j[cross]]])
+    start = np.concatenate([first[cross], first[cross]])
+    key = robot * k + where
+    order = np.lexsort((start, key))
+    key, start = key[order], start[order]
+    head = np.ones(len(key), dtype=bool)
+    head[1:] = key[1:] != key[:-1]
+    key, start = key[head], start[head]
+    robot, where = np.divmod(key, k)
+    needs: list[dict[int, int]] = [{} for _ in range(k)]
+    for r, c, s0 in zip(robot.tolist(), where.tolist(), start.tolist()):
+        needs[c][r] = s0
+    return needs
+
+
+def prefer_global(pairs: int, first: np.ndarray, n: int, clients: int, substeps: int) -> bool:
+    """Whether one global query per client and physics step costs less than the period's pair
+    queries. Measured: a pair query costs about (2 + 0.035 m) us in a client of m robots, the
+    global query about 9 m us (it returns every ground contact too)."""
+    queries = pairs * substeps - int(first.sum())
+    return queries * (2.0 + 0.035 * n / clients) > 9.0 * n * substeps
+
+
 class ContactSensing:
     """The physics loop with contact polling; expects the attributes BulletWorld sets up."""
 
@@ -77,21 +106,7 @@ class ContactSensing:
             return [(a, c, x, y, cid) for a, c, x, y in zip(i.tolist(), j.tolist(), b[i].tolist(),
                                                             b[j].tolist())], first, []
         own, k = self._owner, len(self._cids)
-        cross = own[i] != own[j]
-        # every (robot, client) that needs a ghost, with the earliest step it is needed from
-        robot = np.concatenate([j[cross], i[cross]])
-        where = np.concatenate([own[i[cross]], own[j[cross]]])
-        start = np.concatenate([first[cross], first[cross]])
-        key = robot * k + where
-        order = np.lexsort((start, key))
-        key, start = key[order], start[order]
-        head = np.ones(len(key), dtype=bool)
-        head[1:] = key[1:] != key[:-1]
-        key, start = key[head], start[head]
-        robot, where = np.divmod(key, k)
-        needs: list[dict[int, int]] = [{} for _ in range(k)]
-        for r, c, s0 in zip(robot.tolist(), where.tolist(), start.tolist()):
-            needs[c][r] = s0
+        needs = ghost_needs(i, j, first, own, k)
         ghosts = []
         cids = self._cids
         for c, pool in enumerate(self._ghosts):
@@ -131,12 +146,7 @@ class ContactSensing:
         if mode == "physics" or len(cids) > 1:
             pairs, first, ghosts = self._plan_period()
         if mode == "physics":
-            # Measured: a pair query costs about (2 + 0.035 m) us in a client of m robots, the
-            # global query about 9 m us (it returns every ground contact too). Use the cheaper.
-            n = self._n
-            queries = len(pairs) * self.substeps - int(first.sum())
-            if queries * (2.0 + 0.035 * n / len(cids)) > 9.0 * n * self.substeps:
-                use_global_each_step = True
+            use_global_each_step = prefer_global(len(pairs), first, self._n, len(cids), self.substeps)
         if mode != "physics" or use_global_each_step:
             pairs = []
         first_list = first.tolist()

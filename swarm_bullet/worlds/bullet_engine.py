@@ -106,6 +106,11 @@ class BulletSettings:
     robots_per_client: int = rule(100, lo=0, hi=1_000_000, help="robots per pybullet client (0: one client)")
     # A robot is handed over to the client of its new region once it is this far beyond its own.
     handover_margin: float = rule(0.3, lo=0.0, hi=1000.0, help="m of hysteresis at region borders")
+    # Worker processes that run the region clients (bullet_parallel): 1 runs them all in this
+    # process. Each client makes the same pybullet calls in either case, so the results are
+    # bit-identical; ghosts and hand-overs are exchanged every physics step. Off by default: the
+    # speed-up needs free cores (docs/physics.md).
+    workers: int = rule(1, lo=1, hi=64, help="processes that run the region clients (1: this one)")
     # "physics": every physics step (pairs near enough to touch, by pair queries; everything at the
     # end of the period); "physics-global": one global query every physics step (reference, slow);
     # "control": one global query at the end of each control period (misses short touches).
@@ -131,6 +136,24 @@ class BulletOptions(BulletSettings):
     """The scenario's [bullet] table (worlds.WORLDS["bullet"].options): the engine settings, and the GUI."""
 
     gui: bool = rule(False, help="open pybullet's window (needs a display)")
+
+
+def connect_direct() -> int:
+    """A new pybullet client in DIRECT mode without its software renderer (-1 if none could be made).
+
+    pybullet's DIRECT clients convert every collision shape into visual data for their built-in
+    software renderer (TinyRenderer), used only by ``getCameraImage``, which this world never
+    calls: a plane's conversion took 7 ms and a robot's about 1.3 ms of its 1.6 ms ``loadURDF``
+    (CPU, measured). Unloading the renderer plugin leaves the physics as it is (the golden
+    scenarios reproduce bit for bit) and makes loading about 5 times faster.
+    """
+    with quiet_stdout():      # connect() prints pybullet's build time to stdout
+        cid = p.connect(p.DIRECT)
+        if cid >= 0:
+            renderer = p.loadPlugin("tinyRendererPlugin", physicsClientId=cid)   # its id, already loaded
+            if renderer >= 0:
+                p.unloadPlugin(renderer, physicsClientId=cid)
+    return cid
 
 
 def physics_substeps(physics_hz: float, dt: float, where: str = "bullet.physics_hz") -> int:

@@ -1,0 +1,282 @@
+"""The worker side of the bullet world's worker processes (``[bullet] workers``, `bullet_parallel`).
+
+A `RegionHost` owns some of the region clients of a split world (`bullet_regions`) and runs them
+on batched commands: one message per control period (hand-overs, wheel targets, the period's
+ghosts and contact pairs; the poses and velocities come back as numpy arrays), and, while a ghost
+in one of its clients stands for a robot that another worker runs, one exchange of those robots'
+poses per physics step. Every client gets the same pybullet calls, in the same order, with the
+same arguments as in the one-process world (`BulletWorld`; the configuration calls are its own
+methods, run on a `BulletWorld` held here), so each client's physics is bit for bit the same.
+
+`serve` is the process's loop: it answers until told to close or until its pipe ends (the world's
+process is gone), then disconnects every client.
+"""
+
+from __future__ import annotations
+
+import pickle
+import traceback
+from dataclasses import replace
+
+import numpy as np
+
+from ..errors import InputError
+from .bullet_engine import add_island_anchor, hold_anchors, island_groups, p, quiet_stdout
+from .bullet_regions import GhostPool, capture_state, ghost_shape
+
+
+class RegionHost:
+    """Region clients of one worker; see the module docstring. Robots are named by their index in
+    the world; ``body`` and ``where`` give each local robot's body id and client (the world's
+    client index)."""
+
+    def __init__(self, profile, dt: float, settings) -> None:
+        from .bullet import BulletWorld
+
+        # the world's own set-up methods, with its settings; its first client holds one probe robot
+        # (link map, inertial frame, ghost shape) and is never stepped
+        self.w = BulletWorld(profile, dt, settings=replace(settings, workers=1))
+        self.probe = -1
+        self.cid: dict[int, int] = {}
+        self.body: dict[int, int] = {}
+        self.where: dict[int, int] = {}
+        self.pools: dict[int, GhostPool] = {}
+        self.anchors: dict[int, list[int]] = {}
+        self.bits: dict[int, list[int]] = {}
+        self.planes: dict[int, int] = {}
+
+    # ------------------------------------------------------------------ set-up
+    def op_reset(self, clients, robots, owner, xy, quats) -> dict:
+        """Fresh clients ``clients``; robot ``robots[t]`` in client ``owner[t]`` at ``xy[t]``."""
+        w = self.w
+        w._use_clients(1 + len(clients))
+        if self.probe < 0:
+            w._setup_engine(w.client)
+            with quiet_stdout():
+                self.probe = w._load_robot(w.client, 0.0, 0.0, (0.0, 0.0, 0.0, 1.0))
+            links = w._link_map(w.client, self.probe)
+            try:
+                w._wheel_idx = [links["joint:" + j] for j in w.profile.wheel_joints]
+            except KeyError as exc:
+                raise InputError(f"{w._urdf}: joint {exc} not found") from None
+            w._links = {k: v for k, v in links.items() if not k.startswith("joint:")}
+        self.cid = {c: w._cids[1 + t] for t, c in enumerate(clients)}
+        self.planes = {c: w._setup_engine(self.cid[c]) for c in clients}
+        robots, owner = [int(r) for r in robots], [int(c) for c in owner]
+        with quiet_stdout():
+            bodies = [w._load_robot(self.cid[c], x, y, q) for c, (x, y), q in
+                      zip(owner, np.asarray(xy).tolist(), np.asarray(quats).tolist())]
+        self.body, self.where = dict(zip(robots, bodies)), dict(zip(robots, owner))
+        for c in clients:
+            mine = [b for b, o in zip(bodies, owner) if o == c]
+            groups = island_groups(len(mine), w.settings.island_size)
+            made = [add_island_anchor(self.cid[c], g) for g in range(int(groups.max(initial=-1)) + 1)]
+            self.anchors[c], self.bits[c] = [b for b, _ in made], [bit for _, bit in made]
+            for b, g in zip(mine, groups.tolist()):
+                w._configure_robot(self.cid[c], b, self.bits[c][g] if g >= 0 else 0)
+        self.pools = {c: GhostPool(self.cid[c], ghost_shape(w.client, self.probe, self.cid[c])) for c in clients}
+        info = None
+        if 0 in self.body:       # the world reads the inertial frame and body height off robot 0
+            c0, b0 = self.cid[self.where[0]], self.body[0]
+            dyn = p.getDynamicsInfo(b0, -1, physicsClientId=c0)
+            info = (dyn[3], dyn[4], p.getAABB(b0, -1, physicsClientId=c0)[1][2])
+        return {"bodies": bodies, "info": info, "state": self.read()}
+
+    def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(robots, poses (m, 7), velocities (m, 6)) of the local robots, in index order."""
+        robots = sorted(self.body)
+        get_pose, get_vel = p.getBasePositionAndOrientation, p.getBaseVelocity
+        poses = np.empty((len(robots), 7))
+        vels = np.empty((len(robots), 6))
+        for t, r in enumerate(robots):
+            b, cid = self.body[r], self.cid[self.where[r]]
+            (x, y, z), q = get_pose(b, physicsClientId=cid)
+            poses[t, :3], poses[t, 3:] = (x, y, z), q
+            lin, ang = get_vel(b, physicsClientId=cid)
+            vels[t, :3], vels[t, 3:] = lin, ang
+        return np.asarray(robots, dtype=int), poses, vels
+
+    # ------------------------------------------------------------------ hand-over
+    def op_leave(self, robots) -> dict:
+        """Park every ghost, then remove the leaving ``robots``; their states (as `capture_state`)."""
+        for pool in self.pools.values():
+            pool.keep_only(set())
+        states = {}
+        for r in robots:
+            cid = self.cid[self.where.pop(r)]
+            body = self.body.pop(r)
+            states[r] = capture_state(cid, body, self.w._wheel_idx)
+            p.removeBody(body, physicsClientId=cid)
+        return states
+
+    def _targets(self, robots, wl, wr) -> None:
+        idx, vel = self.w._wheel_idx, p.VELOCITY_CONTROL
+        forces = [self.w.wheel_torque, self.w.wheel_torque]
+        for r, a, c in zip(robots, wl, wr):
+            p.setJointMotorControlArray(self.body[r], idx, vel, targetVelocities=(a, c), forces=forces,
+                                        physicsClientId=self.cid[self.where[r]])
+
+    # ------------------------------------------------------------------ one control period
+    def op_period(self, job: dict, exchange) -> dict:
+        """Arrivals, wheel targets and one control period of physics steps with contact polling
+        (the physics loop of `bullet_contacts.ContactSensing._run_physics`, for these clients).
+        ``exchange(exports)`` sends the poses other workers' ghosts need after a step and returns
+        the poses this worker's ghosts need (only when ``job["lockstep"]``)."""
+        arrived = {}
+        for r, c, state in job["loads"]:
+            arrived[r] = self.body[r] = self.w._arrive(self.cid[c], self.bits[c], state)
+            self.where[r] = c
+        self._targets(*job["forced"])
+        for c, cid in self.cid.items():
+            hold_anchors(cid, self.anchors[c])
+        self._targets(*job["targets"])
+        ghosts = []
+        for c, pool in self.pools.items():
+            ghosts += [(s0, c, r, g) for s0, r, g in pool.plan(job["needs"].get(c, {}))]
+        ghosts.sort(key=lambda g: g[0])
+        pairs = []
+        for i, j, s0 in job["pairs"]:
+            c = self.where[i]
+            other = self.body[j] if self.where.get(j) == c else self.pools[c].of[j]
+            pairs.append((s0, i, j, self.body[i], other, self.cid[c]))
+        hits = self._steps(job, ghosts, pairs, exchange)
+        return {"hits": hits, "arrived": arrived, "state": self.read()}
+
+    def _place(self, placed, k: int, com0: dict, imports: dict) -> None:
+        """Put each placed ghost where its robot is now (before physics step k)."""
+        reset, get = p.resetBasePositionAndOrientation, p.getBasePositionAndOrientation
+        for _, c, r, ghost in placed:
+            if k == 0:
+                pos, orn = com0[r]
+            elif r in self.where:
+                pos, orn = get(self.body[r], physicsClientId=self.cid[self.where[r]])
+            else:
+                pos, orn = imports[r]
+            reset(ghost, pos, orn, physicsClientId=self.cid[c])
+
+    def _steps(self, job: dict, ghosts: list, pairs: list, exchange) -> list[tuple[int, int, int]]:
+        substeps, step0, tol = job["substeps"], job["step0"], job["tol"]
+        step_sim, get = p.stepSimulation, p.getContactPoints
+        cids = list(self.cid.values())
+        hits: list[tuple[int, int, int]] = []
+        placed, active, imports = [], [], {}
+        nxt_ghost = nxt = 0
+        for k in range(substeps):
+            while nxt_ghost < len(ghosts) and ghosts[nxt_ghost][0] <= k:
+                placed.append(ghosts[nxt_ghost])
+                nxt_ghost += 1
+            if placed:
+                self._place(placed, k, job["com0"], imports)
+            for cid in cids:
+                step_sim(physicsClientId=cid)
+            if job["global"]:
+                hits += self.op_poll(step0 + k)
+            elif job["polled"]:
+                while nxt < len(pairs) and pairs[nxt][0] <= k:
+                    active.append(pairs[nxt])
+                    nxt += 1
+                keep = []
+                for pair in active:
+                    for pt in get(pair[3], pair[4], physicsClientId=pair[5]):
+                        if pt[8] <= tol:
+                            hits.append((pair[1], pair[2], step0 + k))
+                            break
+                    else:
+                        keep.append(pair)
+                active = keep
+            if job["lockstep"] and k < substeps - 1:
+                out = {r: p.getBasePositionAndOrientation(self.body[r], physicsClientId=self.cid[self.where[r]])
+                       for r, s0 in job["exports"] if s0 <= k + 1}
+                imports = exchange(out)
+        return hits
+
+    # ------------------------------------------------------------------ contact safety net
+    def op_poll(self, step: int) -> list[tuple[int, int, int]]:
+        """One global contact query per client, as `ContactSensing._poll_contacts`: (i, j, step)."""
+        tol = self.w.settings.contact_tolerance
+        robot_of = {}
+        for r, b in self.body.items():
+            robot_of[(self.where[r], b)] = r
+        out = []
+        for c, cid in self.cid.items():
+            plane, ghost_of = self.planes[c], self.pools[c].robot
+            for pt in p.getContactPoints(physicsClientId=cid):
+                a, b = pt[1], pt[2]
+                if a == plane or b == plane or pt[8] > tol or a == b:
+                    continue
+                i = robot_of.get((c, a), ghost_of.get(a, -1))
+                j = robot_of.get((c, b), ghost_of.get(b, -1))
+                if i >= 0 and j >= 0 and i != j:
+                    out.append((min(i, j), max(i, j), step))
+        return out
+
+    def op_cross(self, items) -> list[tuple[int, int]]:
+        """Exact checks of pairs across clients (`ContactSensing._check_across_clients`): for each
+        (i, j, position, orientation) j's ghost at that pose in i's client; the touching pairs."""
+        tol = self.w.settings.contact_tolerance
+        out = []
+        for i, j, pos, orn in items:
+            pool = self.pools[self.where[i]]
+            ghost = pool.take(j)
+            p.resetBasePositionAndOrientation(ghost, pos, orn, physicsClientId=pool.cid)
+            if p.getClosestPoints(self.body[i], ghost, tol, physicsClientId=pool.cid):
+                out.append((i, j))
+        return out
+
+    def close(self) -> None:
+        self.w.close()
+
+
+def _error(exc: BaseException) -> BaseException:
+    """``exc`` if it can cross the pipe, else a RuntimeError with its traceback."""
+    try:
+        pickle.dumps(exc)
+        return exc
+    except Exception:
+        return RuntimeError("".join(traceback.format_exception(type(exc), exc, exc.__traceback__)))
+
+
+def main(fd: int) -> None:
+    """A worker process on socket ``fd``: (profile, dt, settings) come first, then `serve`."""
+    from multiprocessing.connection import Connection
+
+    serve(Connection(fd))
+
+
+def serve(conn) -> None:
+    """Build a `RegionHost` from the first message, then answer ("ok", result) or ("error",
+    exception) to each (operation, arguments) message; stop on "close" or when the socket ends."""
+    host = None
+    try:
+        host = RegionHost(*conn.recv())
+        conn.send(("ok", None))
+
+        def exchange(exports):
+            conn.send(("poses", exports))
+            return conn.recv()
+
+        while True:
+            try:
+                op, args = conn.recv()
+            except (EOFError, OSError):
+                break
+            if op == "close":
+                break
+            try:
+                extra = (exchange,) if op == "period" else ()
+                conn.send(("ok", getattr(host, "op_" + op)(*args, *extra)))
+            except (EOFError, OSError):
+                break
+            except Exception as exc:
+                conn.send(("error", _error(exc)))
+    except (EOFError, OSError, KeyboardInterrupt):
+        pass
+    except Exception as exc:
+        try:
+            conn.send(("error", _error(exc)))
+        except OSError:
+            pass
+    finally:
+        if host is not None:
+            host.close()
+        conn.close()

@@ -1,0 +1,95 @@
+"""The bullet world's worker processes (worlds/bullet_parallel.py, bullet_host.py): the same results
+as one process, bit for bit, and no process left behind."""
+
+import os
+import subprocess
+import sys
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from swarm_bullet.errors import InputError
+from swarm_bullet.robots import robot_profile
+from swarm_bullet.worlds.bullet import BulletWorld
+
+PAPER = robot_profile("paper-sim")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:                         # a zombie (exited, not yet reaped by its parent) is gone too
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _crowd(workers: int, polling: str):
+    """40 robots in 6 clients without U5: contacts across borders, hand-overs."""
+    rng = np.random.default_rng(5)
+    n = 40
+    with BulletWorld(PAPER, dt=0.1, robots_per_client=8, workers=workers, contact_polling=polling,
+                     safety_limit=False) as w:
+        w.reset(np.stack(np.divmod(np.arange(n), 7), axis=1) * 0.5, rng.uniform(-3, 3, n))
+        cmd = np.random.default_rng(1)
+        events, trace = [], []
+        for s in range(24):
+            w.step(cmd.normal(0.0, 1.0, (n, 2)) + (0.5 if s < 12 else -0.5))
+            events += [(c.t, c.i, c.j) for c in w.contacts()]
+            trace.append(np.concatenate([w.positions.ravel(), w.headings, *w.body_velocities(), w.tilts()]))
+        pids = w.worker_pids() if workers > 1 else []
+        return np.array(trace), events, w._handovers, len(set(w._owner.tolist())), pids
+
+
+@pytest.mark.parametrize("polling,workers", [("physics", 2), ("control", 3)])
+def test_workers_give_the_same_results_bit_for_bit(polling, workers):
+    one = _crowd(1, polling)
+    many = _crowd(workers, polling)
+    assert len(many[4]) == workers and one[3] == many[3] == 6
+    assert one[2] > 0 and one[1]                         # hand-overs and contacts happened
+    assert np.array_equal(one[0], many[0])
+    assert one[1:4] == many[1:4]
+    time.sleep(0.2)
+    assert not any(_alive(pid) for pid in many[4])      # closed with the world
+
+
+def test_a_worker_error_is_raised_here_and_ends_every_worker():
+    bad = replace(PAPER, wheel_joints=("no_such_joint", "wheel_right_joint"))
+    w = BulletWorld(bad, dt=0.1, robots_per_client=2, workers=2)
+    try:
+        with pytest.raises(InputError, match="no_such_joint"):
+            w.reset(np.arange(12.0).reshape(6, 2), np.zeros(6))
+        assert w.worker_pids() == []
+    finally:
+        w.close()
+
+
+def test_workers_end_when_their_world_process_dies():
+    code = ("import os, sys, numpy as np\n"
+            "from swarm_bullet.robots import robot_profile\n"
+            "from swarm_bullet.worlds.bullet import BulletWorld\n"
+            "w = BulletWorld(robot_profile('paper-sim'), robots_per_client=2, workers=2)\n"
+            "w.reset(np.arange(12.0).reshape(6, 2), np.zeros(6))\n"
+            "print(*w.worker_pids(), flush=True)\n"
+            "os._exit(0)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    pids = [int(x) for x in out.stdout.split()]
+    assert len(pids) == 2, out.stderr
+    deadline = time.time() + 10.0
+    while any(_alive(pid) for pid in pids) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in pids)
+
+
+def test_one_client_runs_here_and_workers_are_checked():
+    with BulletWorld(PAPER, dt=0.1, workers=2) as w:       # 3 robots: one client, no worker
+        w.reset(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]), np.zeros(3))
+        w.step(np.ones((3, 2)))
+        assert w.worker_pids() == []
+    with pytest.raises(InputError, match="bullet.workers"):
+        BulletWorld(PAPER, dt=0.1, workers=0)
