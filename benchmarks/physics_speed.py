@@ -5,6 +5,8 @@
     python benchmarks/physics_speed.py --n 200 --profile paper-sim --polling control
     python benchmarks/physics_speed.py --repeat 5 --baseline /tmp/old   # A/B against another checkout
     python benchmarks/physics_speed.py --formation --n 10 350 1000 --baseline /tmp/old --no-tracking
+    python benchmarks/physics_speed.py --loading --n 10 100 1000 --repeat 3 --profile paper-sim
+    python benchmarks/physics_speed.py --step-order 12 84 --repeat 5
 
 RTF = simulated seconds per wall-clock second (the "RTF cpu" column divides by this process's CPU
 time instead, which is steadier on a shared machine). Robots start on a square grid 0.6 m apart and follow random-ish planar commands (a slowly
@@ -106,6 +108,69 @@ def run_speed(n: int, sim_seconds: float, profile: str, settings: BulletSettings
     return {"n": n, "sim_s": steps * 0.1, "wall_s": wall, "rtf": steps * 0.1 / wall,
             "cpu_s": cpu, "rtf_cpu": steps * 0.1 / cpu, "first_step_s": first_s, "load_s": load_s, "contact_events": contact_events, "max_tilt_deg": tilt,
             "finite": finite}
+
+
+def loading(ns, profile: str, options: dict, repeat: int) -> list[dict]:
+    """CPU time to make a fresh world and load n robots (``BulletWorld(...)`` + ``reset``), and of a
+    second ``reset`` of the same world; per robot, the median of ``repeat`` runs."""
+    prof = robot_profile(profile)
+    rows = []
+    print(f"{'n':>5} {'fresh ms/robot':>15} {'again ms/robot':>15} {'clients':>8}")
+    for n in ns:
+        fresh, again = [], []
+        for _ in range(max(1, repeat)):
+            pos, head = grid(n, 0.9), np.zeros(n)
+            c0 = time.process_time()
+            world = BulletWorld(prof, dt=0.1, **options)
+            try:
+                world.reset(pos, head)
+                c1 = time.process_time()
+                world.reset(pos, head)
+                c2 = time.process_time()
+                clients = len(world._cids)
+            finally:
+                world.close()
+            fresh.append(1e3 * (c1 - c0) / n)
+            again.append(1e3 * (c2 - c1) / n)
+        row = {"n": n, "fresh_ms_per_robot": float(np.median(fresh)), "again_ms_per_robot": float(np.median(again)),
+               "clients": clients}
+        print(f"{n:>5} {row['fresh_ms_per_robot']:>15.3f} {row['again_ms_per_robot']:>15.3f} {clients:>8}", flush=True)
+        rows.append(row)
+    return rows
+
+
+def step_order(clients: int, robots: int, repeat: int, profile: str = "paper-sim") -> dict:
+    """CPU us per robot and physics step of ``clients`` independent one-client worlds of ``robots``
+    robots each (random wheel speeds, 0.9 m grid), stepped for one control period either client by
+    client ("rows": each client's 10 steps in a row) or round-robin (step k of every client, then
+    step k + 1): the same physics, in a different order. Median over ``repeat`` alternated rounds."""
+    from swarm_bullet.worlds.bullet_engine import p
+
+    prof = robot_profile(profile)
+    rng = np.random.default_rng(0)
+    worlds = [BulletWorld(prof, dt=0.1) for _ in range(clients)]
+    res: dict = {"rows": [], "round-robin": []}
+    try:
+        for w in worlds:
+            w.reset(grid(robots, 0.9), rng.uniform(-np.pi, np.pi, robots))
+        for _ in range(max(1, repeat) + 1):                  # the first round warms up
+            for mode in res:
+                for w in worlds:
+                    wl = rng.uniform(-1.0, 1.0, robots) * prof.v_max / prof.wheel_radius
+                    w._send_wheel_targets(wl, wl * rng.uniform(0.5, 1.0, robots))
+                c0 = time.process_time()
+                order = [(w, k) for w in worlds for k in range(w.substeps)] if mode == "rows" else \
+                    [(w, k) for k in range(worlds[0].substeps) for w in worlds]
+                for w, _ in order:
+                    p.stepSimulation(physicsClientId=w.client)
+                res[mode].append(1e6 * (time.process_time() - c0) / len(order) / robots)
+    finally:
+        for w in worlds:
+            w.close()
+    out = {mode: float(np.median(v[1:])) for mode, v in res.items()}
+    print(f"{clients} clients of {robots} robots: us per robot and physics step, rows {out['rows']:.2f}, "
+          f"round-robin {out['round-robin']:.2f} (x{out['round-robin'] / out['rows']:.2f})")
+    return {"clients": clients, "robots": robots, **out}
 
 
 def _scenario_api(impl_pkg):
@@ -283,6 +348,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeouts", type=float, nargs=2, default=[1.0, 4.0], metavar=("T1", "T2"))
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a BulletSettings option for this tree's world (repeatable), e.g. solver_batch=256")
+    ap.add_argument("--step-order", type=int, nargs=2, metavar=("CLIENTS", "ROBOTS"),
+                    help="cost of stepping independent clients client by client against round-robin")
+    ap.add_argument("--loading", action="store_true",
+                    help="time making a world and loading n robots (CPU ms per robot), fresh and again")
     ap.add_argument("--versus", action="append", default=[], metavar="KEY=VALUE",
                     help="with --formation: A/B of this tree's options, B adds these (e.g. workers=2)")
     ap.add_argument("--baseline", metavar="DIR",
@@ -296,6 +365,17 @@ def main(argv: list[str] | None = None) -> int:
     for item in args.versus:
         key, _, value = item.partition("=")
         versus[key] = json.loads(value)
+    if args.step_order:
+        clients, robots = (4, 20) if args.quick else args.step_order
+        row = step_order(clients, robots, 1 if args.quick else max(3, args.repeat))
+        print(json.dumps({"benchmark": "physics_speed", "mode": "step_order", **row}))
+        return 0
+    if args.loading:
+        ns = [10, 100] if args.quick and args.n == [10, 50, 200, 350] else args.n
+        rows = loading(ns, args.profile, options, args.repeat)
+        print(json.dumps({"benchmark": "physics_speed", "mode": "loading", "profile": args.profile,
+                          "options": options, "loading": rows}))
+        return 0
     if args.formation:
         base_pkg = load_checkout(args.baseline) if args.baseline else None
         timeouts = [0.3, 0.8] if args.quick else args.timeouts

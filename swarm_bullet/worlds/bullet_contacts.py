@@ -57,6 +57,27 @@ def prefer_global(pairs: int, first: np.ndarray, n: int, clients: int, substeps:
     return queries * (2.0 + 0.035 * n / clients) > 9.0 * n * substeps
 
 
+def linked_groups(clients: list[int], links: list[tuple[int, int]]) -> list[list[int]]:
+    """``clients`` in groups joined by ``links`` (a ghost's source client and its client): the
+    connected components, each in the order of ``clients``, ordered by their first client."""
+    root = {c: c for c in clients}
+
+    def find(c: int) -> int:
+        while root[c] != c:
+            root[c] = root[root[c]]
+            c = root[c]
+        return c
+
+    for a, b in links:
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            root[rb] = ra
+    groups: dict[int, list[int]] = {}
+    for c in clients:
+        groups.setdefault(find(c), []).append(c)
+    return list(groups.values())
+
+
 class ContactSensing:
     """The physics loop with contact polling; expects the attributes BulletWorld sets up."""
 
@@ -134,7 +155,14 @@ class ContactSensing:
             reset(ghost, pos, orn, physicsClientId=cid)
 
     def _run_physics(self) -> None:
-        """Run one control period of physics steps, sensing contacts, then read the poses."""
+        """Run one control period of physics steps, sensing contacts, then read the poses.
+
+        The clients are stepped group by group (`linked_groups`): a client whose robots have no
+        ghost elsewhere and that holds no ghost runs its whole period in a row, and clients linked
+        by ghosts run it step by step together. Each client gets the same calls in the same order
+        either way; the order only keeps one client's data in the CPU caches for its period
+        (stepping 12 clients of 84 robots round-robin cost 21 us per robot and step, each
+        client's period in a row 15 us; docs/physics.md)."""
         cids = self._cids
         seen: dict[tuple[int, int], int] = {}
         mode = self.settings.contact_polling
@@ -149,44 +177,14 @@ class ContactSensing:
             use_global_each_step = prefer_global(len(pairs), first, self._n, len(cids), self.substeps)
         if mode != "physics" or use_global_each_step:
             pairs = []
-        first_list = first.tolist()
-        step_sim = p.stepSimulation
-        get = p.getContactPoints
-        tol = self.settings.contact_tolerance
-        active: list[tuple[int, int, int, int, int]] = []
-        placed: list[tuple] = []
-        nxt, m = 0, len(pairs)
-        nxt_ghost = 0
-        step0 = self._steps + 1
         polled = mode != "control" and not use_global_each_step
-        for k in range(self.substeps):
-            while nxt_ghost < len(ghosts) and ghosts[nxt_ghost][0] <= k:
-                placed.append(ghosts[nxt_ghost])
-                nxt_ghost += 1
-            if placed:
-                self._place_ghosts(placed, k)
-            for cid in cids:
-                step_sim(physicsClientId=cid)
-            if use_global_each_step:
-                self._poll_contacts(seen, step0 + k)
-                continue
-            if not polled:
-                continue
-            # pairs that could touch from this step on join the polled set; a pair seen this
-            # period leaves it (one contact per pair per period)
-            while nxt < m and first_list[nxt] <= k:
-                active.append(pairs[nxt])
-                nxt += 1
-            if active:
-                keep = []
-                for pair in active:
-                    for pt in get(pair[2], pair[3], physicsClientId=pair[4]):
-                        if pt[8] <= tol:
-                            seen[(pair[0], pair[1])] = step0 + k
-                            break
-                    else:
-                        keep.append(pair)
-                active = keep
+        step0 = self._steps + 1
+        first_list = first.tolist()
+        for group in linked_groups(cids, [(g[1], g[3]) for g in ghosts]):
+            members = set(group)
+            self._step_group(group, [g for g in ghosts if g[3] in members],
+                             [(s0, q) for s0, q in zip(first_list, pairs) if q[4] in members],
+                             seen, step0, use_global_each_step, polled)
         start = self._pos
         self._read_poses()
         if mode == "control" or (polled and self._outside_candidate_bounds(start)):
@@ -198,6 +196,45 @@ class ContactSensing:
         self._steps += self.substeps
         h = 1.0 / self.physics_hz
         self._contacts = [Contact(t=s * h, i=i, j=j) for (i, j), s in sorted(seen.items())]
+
+    def _step_group(self, group: list[int], ghosts: list[tuple], pairs: list[tuple], seen: dict,
+                    step0: int, use_global: bool, polled: bool) -> None:
+        """The period's physics steps of the clients ``group``, with their ghosts and pair queries
+        (``pairs``: (first step, pair), sorted by first step)."""
+        step_sim = p.stepSimulation
+        get = p.getContactPoints
+        tol = self.settings.contact_tolerance
+        active: list[tuple[int, int, int, int, int]] = []
+        placed: list[tuple] = []
+        nxt = nxt_ghost = 0
+        for k in range(self.substeps):
+            while nxt_ghost < len(ghosts) and ghosts[nxt_ghost][0] <= k:
+                placed.append(ghosts[nxt_ghost])
+                nxt_ghost += 1
+            if placed:
+                self._place_ghosts(placed, k)
+            for cid in group:
+                step_sim(physicsClientId=cid)
+            if use_global:
+                self._poll_contacts(seen, step0 + k, group)
+                continue
+            if not polled:
+                continue
+            # pairs that could touch from this step on join the polled set; a pair seen this
+            # period leaves it (one contact per pair per period)
+            while nxt < len(pairs) and pairs[nxt][0] <= k:
+                active.append(pairs[nxt][1])
+                nxt += 1
+            if active:
+                keep = []
+                for pair in active:
+                    for pt in get(pair[2], pair[3], physicsClientId=pair[4]):
+                        if pt[8] <= tol:
+                            seen[(pair[0], pair[1])] = step0 + k
+                            break
+                    else:
+                        keep.append(pair)
+                active = keep
 
     def _lean(self) -> np.ndarray:
         """How far each body's top edge leans out beyond r_body: body_top sin(tilt)."""
@@ -241,10 +278,13 @@ class ContactSensing:
             if p.getClosestPoints(int(self._bodies[i]), ghost, tol, physicsClientId=pool.cid):
                 seen[(i, j)] = step
 
-    def _poll_contacts(self, seen: dict[tuple[int, int], int], step: int) -> None:
-        """One global contact query per client, filtered to robot-robot (and robot-ghost) pairs."""
+    def _poll_contacts(self, seen: dict[tuple[int, int], int], step: int, only: list[int] | None = None) -> None:
+        """One global contact query per client (of ``only``, pybullet client ids, if given),
+        filtered to robot-robot (and robot-ghost) pairs."""
         tol = self.settings.contact_tolerance
         for c, cid in enumerate(self._cids):
+            if only is not None and cid not in only:
+                continue
             pts = p.getContactPoints(physicsClientId=cid)
             if not pts:
                 continue
@@ -264,5 +304,5 @@ class ContactSensing:
                 if i < 0 or j < 0 or i == j:
                     continue
                 key = (i, j) if i < j else (j, i)
-                if key not in seen:
+                if seen.get(key, step) >= step:      # the first step it was seen at
                     seen[key] = step

@@ -21,6 +21,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..errors import InputError
+from .bullet_contacts import linked_groups
 from .bullet_engine import add_island_anchor, hold_anchors, island_groups, p, quiet_stdout
 from .bullet_regions import GhostPool, capture_state, ghost_shape
 
@@ -155,9 +156,32 @@ class RegionHost:
             reset(ghost, pos, orn, physicsClientId=self.cid[c])
 
     def _steps(self, job: dict, ghosts: list, pairs: list, exchange) -> list[tuple[int, int, int]]:
+        """The period's physics steps, group by group as in one process
+        (`bullet_contacts.linked_groups`); the clients linked to another worker's through ghosts
+        run last, step by step with the exchange of poses."""
+        links = [(self.where[r], c) for _, c, r, _ in ghosts if r in self.where]
+        remote = {c for _, c, r, _ in ghosts if r not in self.where}
+        remote |= {self.where[r] for r, _ in job["exports"]}
+        tied: list[int] = []
+        hits: list[tuple[int, int, int]] = []
+        for group in linked_groups(list(self.cid), links):
+            if remote.intersection(group):
+                tied += group
+            else:
+                hits += self._run_group(group, ghosts, pairs, job, None)
+        if job["lockstep"]:
+            hits += self._run_group(tied, ghosts, pairs, job, exchange)
+        return hits
+
+    def _run_group(self, group: list[int], ghosts: list, pairs: list, job: dict, exchange) -> list:
+        """Physics steps of the clients ``group`` (world client indices) with their ghosts and pair
+        queries; with ``exchange``, the poses other workers need are sent after every step but the last."""
         substeps, step0, tol = job["substeps"], job["step0"], job["tol"]
         step_sim, get = p.stepSimulation, p.getContactPoints
-        cids = list(self.cid.values())
+        members = set(group)
+        cids = [self.cid[c] for c in group]
+        ghosts = [g for g in ghosts if g[1] in members]
+        pairs = [q for q in pairs if self.where[q[1]] in members]
         hits: list[tuple[int, int, int]] = []
         placed, active, imports = [], [], {}
         nxt_ghost = nxt = 0
@@ -170,7 +194,7 @@ class RegionHost:
             for cid in cids:
                 step_sim(physicsClientId=cid)
             if job["global"]:
-                hits += self.op_poll(step0 + k)
+                hits += self.op_poll(step0 + k, group)
             elif job["polled"]:
                 while nxt < len(pairs) and pairs[nxt][0] <= k:
                     active.append(pairs[nxt])
@@ -184,21 +208,24 @@ class RegionHost:
                     else:
                         keep.append(pair)
                 active = keep
-            if job["lockstep"] and k < substeps - 1:
+            if exchange is not None and k < substeps - 1:
                 out = {r: p.getBasePositionAndOrientation(self.body[r], physicsClientId=self.cid[self.where[r]])
                        for r, s0 in job["exports"] if s0 <= k + 1}
                 imports = exchange(out)
         return hits
 
     # ------------------------------------------------------------------ contact safety net
-    def op_poll(self, step: int) -> list[tuple[int, int, int]]:
-        """One global contact query per client, as `ContactSensing._poll_contacts`: (i, j, step)."""
+    def op_poll(self, step: int, only: list[int] | None = None) -> list[tuple[int, int, int]]:
+        """One global contact query per client (of ``only``, if given), as
+        `ContactSensing._poll_contacts`: (i, j, step)."""
         tol = self.w.settings.contact_tolerance
         robot_of = {}
         for r, b in self.body.items():
             robot_of[(self.where[r], b)] = r
         out = []
         for c, cid in self.cid.items():
+            if only is not None and c not in only:
+                continue
             plane, ghost_of = self.planes[c], self.pools[c].robot
             for pt in p.getContactPoints(physicsClientId=cid):
                 a, b = pt[1], pt[2]
