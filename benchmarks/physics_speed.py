@@ -331,7 +331,46 @@ def r_body(prof) -> float:
     return prof.r_body
 
 
-def main(argv: list[str] | None = None) -> int:
+def key_values(items: list[str]) -> dict:
+    """KEY=VALUE strings (VALUE in JSON) as a dict."""
+    out = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        out[key] = json.loads(value)
+    return out
+
+
+def other_mode(args, options: dict, versus: dict) -> int:
+    """--step-order, --loading or --formation: run it, print its final JSON line."""
+    if args.step_order:
+        clients, robots = (4, 20) if args.quick else args.step_order
+        row = step_order(clients, robots, 1 if args.quick else max(3, args.repeat))
+        print(json.dumps({"benchmark": "physics_speed", "mode": "step_order", **row}))
+        return 0
+    if args.loading:
+        ns = [10, 100] if args.quick and args.n == [10, 50, 200, 350] else args.n
+        rows = loading(ns, args.profile, options, args.repeat)
+        print(json.dumps({"benchmark": "physics_speed", "mode": "loading", "profile": args.profile,
+                          "options": options, "loading": rows}))
+        return 0
+    base_pkg = load_checkout(args.baseline) if args.baseline else None
+    timeouts = [0.3, 0.8] if args.quick else args.timeouts
+    ns = [10] if args.quick and args.n == [10, 50, 200, 350] else args.n
+    if versus:
+        rows = versus_speed(ns, timeouts, args.repeat, options, versus)
+    else:
+        rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options)
+    try:
+        load = list(os.getloadavg())
+    except OSError:
+        load = None
+    print(json.dumps({"benchmark": "physics_speed", "mode": "formation", "timeouts": timeouts,
+                      "options": options, "versus": versus, "baseline": args.baseline, "load_average": load,
+                      "formation": rows}))
+    return 0
+
+
+def make_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short runs (about 1/4 of the time)")
     ap.add_argument("--n", type=int, nargs="*", default=[10, 50, 200, 350])
@@ -356,42 +395,14 @@ def main(argv: list[str] | None = None) -> int:
                     help="with --formation: A/B of this tree's options, B adds these (e.g. workers=2)")
     ap.add_argument("--baseline", metavar="DIR",
                     help="another checkout to compare with: runs alternate, RTF ratios printed")
-    args = ap.parse_args(argv)
-    options = {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        options[key] = json.loads(value)
-    versus = {}
-    for item in args.versus:
-        key, _, value = item.partition("=")
-        versus[key] = json.loads(value)
-    if args.step_order:
-        clients, robots = (4, 20) if args.quick else args.step_order
-        row = step_order(clients, robots, 1 if args.quick else max(3, args.repeat))
-        print(json.dumps({"benchmark": "physics_speed", "mode": "step_order", **row}))
-        return 0
-    if args.loading:
-        ns = [10, 100] if args.quick and args.n == [10, 50, 200, 350] else args.n
-        rows = loading(ns, args.profile, options, args.repeat)
-        print(json.dumps({"benchmark": "physics_speed", "mode": "loading", "profile": args.profile,
-                          "options": options, "loading": rows}))
-        return 0
-    if args.formation:
-        base_pkg = load_checkout(args.baseline) if args.baseline else None
-        timeouts = [0.3, 0.8] if args.quick else args.timeouts
-        ns = [10] if args.quick and args.n == [10, 50, 200, 350] else args.n
-        if versus:
-            rows = versus_speed(ns, timeouts, args.repeat, options, versus)
-        else:
-            rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options)
-        try:
-            load = list(os.getloadavg())
-        except OSError:
-            load = None
-        print(json.dumps({"benchmark": "physics_speed", "mode": "formation", "timeouts": timeouts,
-                          "options": options, "versus": versus, "baseline": args.baseline, "load_average": load,
-                          "formation": rows}))
-        return 0
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
+    options, versus = key_values(args.set), key_values(args.versus)
+    if args.step_order or args.loading or args.formation:
+        return other_mode(args, options, versus)
     base = load_baseline(args.baseline) if args.baseline else None
     settings = BulletSettings(contact_polling=args.polling, merge_fixed_links=not args.no_merge,
                               solver_iterations=args.iterations, **options)

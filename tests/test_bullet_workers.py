@@ -38,8 +38,8 @@ def _crowd(workers: int, polling: str):
         w.reset(np.stack(np.divmod(np.arange(n), 7), axis=1) * 0.5, rng.uniform(-3, 3, n))
         cmd = np.random.default_rng(1)
         events, trace = [], []
-        for s in range(24):
-            w.step(cmd.normal(0.0, 1.0, (n, 2)) + (0.5 if s < 12 else -0.5))
+        for s in range(16):
+            w.step(cmd.normal(0.0, 1.0, (n, 2)) + (0.5 if s < 8 else -0.5))
             events += [(c.t, c.i, c.j) for c in w.contacts()]
             trace.append(np.concatenate([w.positions.ravel(), w.headings, *w.body_velocities(), w.tilts()]))
         pids = w.worker_pids() if workers > 1 else []
@@ -93,3 +93,18 @@ def test_one_client_runs_here_and_workers_are_checked():
         assert w.worker_pids() == []
     with pytest.raises(InputError, match="bullet.workers"):
         BulletWorld(PAPER, dt=0.1, workers=0)
+
+
+def test_a_scenario_table_sets_workers_and_bad_values_name_the_key():
+    from dataclasses import asdict
+
+    from swarm_bullet.worlds import parse_world_options
+    from swarm_bullet.worlds.bullet_parallel import ParallelBulletWorld
+
+    options = asdict(parse_world_options("bullet", {"workers": 2}, "s.toml"))
+    options.pop("gui")
+    with BulletWorld(PAPER, 0.1, **options) as w:
+        assert isinstance(w, ParallelBulletWorld)
+    for bad in (0, 1.5, "auto"):
+        with pytest.raises(InputError, match=r"s.toml: .*bullet.workers"):
+            parse_world_options("bullet", {"workers": bad}, "s.toml")

@@ -23,6 +23,11 @@ figures and the profile behind them):
 - one pybullet client per ``robots_per_client`` robots (100): Bullet scans its whole list of joint
   motors once per island and physics step, and each robot is an island of its own, a cost of
   order (robots per client)^2.
+- each control period, clients that share no ghost step their period in a row (the CPU caches;
+  `bullet_contacts.linked_groups`); optional worker processes run the clients in parallel
+  (``workers``, `bullet_parallel`), with the same results bit for bit.
+- DIRECT clients without pybullet's software renderer (`bullet_engine.connect_direct`): it turned
+  every collision shape into visual data, most of the loading time.
 - optional island anchors (``island_size`` robots per Bullet simulation island in each client, off
   by default; `bullet_engine.add_island_anchor`), the other way around the same scan.
 - ``contactProcessingThreshold=0`` on every link. A positive body threshold (speculative

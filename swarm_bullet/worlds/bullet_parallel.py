@@ -148,7 +148,7 @@ class ParallelBulletWorld(BulletWorld):
         if self._pool is None or self._pool.count != count:
             self._stop_pool()
             self._pool = WorkerPool(count, self.profile, self.dt, self.settings)
-        self._parallel = True
+        self._parallel = False
         self._clear_state()
         self._grid = RegionGrid(pos, k)
         owner = self._grid.region(pos)
@@ -161,6 +161,7 @@ class ParallelBulletWorld(BulletWorld):
             jobs.append((np.flatnonzero(self._worker_of == w).tolist(), robots.tolist(),
                          owner[robots].tolist(), pos[robots], quats[robots]))
         replies = self._pool.call_all("reset", jobs)
+        self._parallel = True
         self._n, self._k, self._owner = n, k, owner
         self._bodies = np.empty(n, dtype=int)
         for robots, reply in zip(mine, replies):
