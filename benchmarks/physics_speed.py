@@ -5,6 +5,8 @@
     python benchmarks/physics_speed.py --n 200 --profile paper-sim --polling control
     python benchmarks/physics_speed.py --repeat 5 --baseline /tmp/old   # A/B against another checkout
     python benchmarks/physics_speed.py --formation --n 10 350 1000 --baseline /tmp/old --no-tracking
+    python benchmarks/physics_speed.py --loading --n 10 100 1000 --repeat 3 --profile paper-sim
+    python benchmarks/physics_speed.py --step-order 12 84 --repeat 5
 
 RTF = simulated seconds per wall-clock second (the "RTF cpu" column divides by this process's CPU
 time instead, which is steadier on a shared machine). Robots start on a square grid 0.6 m apart and follow random-ish planar commands (a slowly
@@ -23,7 +25,11 @@ Fig. 5 star scenario (paper-sim robot, start "around") in the bullet world with 
 T2 simulated seconds (``--timeouts T1 T2``). The clock is read after every world step: cost = CPU
 s of this process from the first step at or after T1 to the last step, over the simulated time
 between them, so loading, the first steps and the run's final metrics are left out; RTF =
-1 / cost. With ``--baseline`` both trees run the same scenario alternately.
+1 / cost. With ``--baseline`` both trees run the same scenario alternately. ``--versus KEY=VALUE``
+(repeatable) instead compares this tree's options with and without those keys, alternately, by
+wall-clock time, and checks that both give the same run (final M1, contacts, min pair distance):
+
+    python benchmarks/physics_speed.py --formation --n 350 1000 --repeat 2 --set robots_per_client=100 --versus workers=2
 """
 
 from __future__ import annotations
@@ -104,6 +110,69 @@ def run_speed(n: int, sim_seconds: float, profile: str, settings: BulletSettings
             "finite": finite}
 
 
+def loading(ns, profile: str, options: dict, repeat: int) -> list[dict]:
+    """CPU time to make a fresh world and load n robots (``BulletWorld(...)`` + ``reset``), and of a
+    second ``reset`` of the same world; per robot, the median of ``repeat`` runs."""
+    prof = robot_profile(profile)
+    rows = []
+    print(f"{'n':>5} {'fresh ms/robot':>15} {'again ms/robot':>15} {'clients':>8}")
+    for n in ns:
+        fresh, again = [], []
+        for _ in range(max(1, repeat)):
+            pos, head = grid(n, 0.9), np.zeros(n)
+            c0 = time.process_time()
+            world = BulletWorld(prof, dt=0.1, **options)
+            try:
+                world.reset(pos, head)
+                c1 = time.process_time()
+                world.reset(pos, head)
+                c2 = time.process_time()
+                clients = len(world._cids)
+            finally:
+                world.close()
+            fresh.append(1e3 * (c1 - c0) / n)
+            again.append(1e3 * (c2 - c1) / n)
+        row = {"n": n, "fresh_ms_per_robot": float(np.median(fresh)), "again_ms_per_robot": float(np.median(again)),
+               "clients": clients}
+        print(f"{n:>5} {row['fresh_ms_per_robot']:>15.3f} {row['again_ms_per_robot']:>15.3f} {clients:>8}", flush=True)
+        rows.append(row)
+    return rows
+
+
+def step_order(clients: int, robots: int, repeat: int, profile: str = "paper-sim") -> dict:
+    """CPU us per robot and physics step of ``clients`` independent one-client worlds of ``robots``
+    robots each (random wheel speeds, 0.9 m grid), stepped for one control period either client by
+    client ("rows": each client's 10 steps in a row) or round-robin (step k of every client, then
+    step k + 1): the same physics, in a different order. Median over ``repeat`` alternated rounds."""
+    from swarm_bullet.worlds.bullet_engine import p
+
+    prof = robot_profile(profile)
+    rng = np.random.default_rng(0)
+    worlds = [BulletWorld(prof, dt=0.1) for _ in range(clients)]
+    res: dict = {"rows": [], "round-robin": []}
+    try:
+        for w in worlds:
+            w.reset(grid(robots, 0.9), rng.uniform(-np.pi, np.pi, robots))
+        for _ in range(max(1, repeat) + 1):                  # the first round warms up
+            for mode in res:
+                for w in worlds:
+                    wl = rng.uniform(-1.0, 1.0, robots) * prof.v_max / prof.wheel_radius
+                    w._send_wheel_targets(wl, wl * rng.uniform(0.5, 1.0, robots))
+                c0 = time.process_time()
+                order = [(w, k) for w in worlds for k in range(w.substeps)] if mode == "rows" else \
+                    [(w, k) for k in range(worlds[0].substeps) for w in worlds]
+                for w, _ in order:
+                    p.stepSimulation(physicsClientId=w.client)
+                res[mode].append(1e6 * (time.process_time() - c0) / len(order) / robots)
+    finally:
+        for w in worlds:
+            w.close()
+    out = {mode: float(np.median(v[1:])) for mode, v in res.items()}
+    print(f"{clients} clients of {robots} robots: us per robot and physics step, rows {out['rows']:.2f}, "
+          f"round-robin {out['round-robin']:.2f} (x{out['round-robin'] / out['rows']:.2f})")
+    return {"clients": clients, "robots": robots, **out}
+
+
 def _scenario_api(impl_pkg):
     """(load_scenario, run_scenario, repository root) of this tree or of a baseline package."""
     if impl_pkg is None:
@@ -123,10 +192,10 @@ def step_clock(world_cls, mark: float):
 
     def step(self, velocities):
         orig(self, velocities)
-        t, c = self.time, time.process_time()
+        t, c, w = self.time, time.process_time(), time.perf_counter()
         if "t0" not in rec and t >= mark - 1e-9:
-            rec["t0"], rec["c0"] = t, c
-        rec["t1"], rec["c1"] = t, c
+            rec["t0"], rec["c0"], rec["w0"] = t, c, w
+        rec["t1"], rec["c1"], rec["w1"] = t, c, w
 
     world_cls.step = step
     try:
@@ -155,8 +224,40 @@ def formation_run(n: int, timeout: float, impl_pkg=None, shape: str = "star", se
     st = summary["stages"][0]
     span = clock.get("t1", 0.0) - clock.get("t0", 0.0)
     cost = (clock["c1"] - clock["c0"]) / span if span > 0 else float("nan")
+    wall_cost = (clock["w1"] - clock["w0"]) / span if span > 0 else float("nan")
     return {"wall_s": wall, "cpu_s": cpu, "sim_s": st["sim_time_s"], "contacts": st["robot_contacts"],
-            "converged": st["converged"], "cost": cost, "span_s": span}
+            "converged": st["converged"], "cost": cost, "wall_cost": wall_cost, "span_s": span,
+            "final_m1": st["final_m1"], "min_pair_distance": st["min_pair_distance_m"]}
+
+
+def versus_speed(ns, timeouts, repeat, options, versus) -> list[dict]:
+    """Wall-clock cost per simulated second of formation runs with ``options`` (A) and with
+    ``options`` + ``versus`` (B), alternately in this process (e.g. versus = {"workers": 2}: the
+    workers' CPU time is not this process's, so the comparison is by wall clock)."""
+    t1, t2 = timeouts
+    both = {**options, **versus}
+    print(f"formation runs (star, paper-sim, start around), stage timeout {t2:g} s, timed from {t1:g} s")
+    print(f"A = {options or 'defaults'}, B = {both}; wall s per simulated s; speed-up = A / B")
+    print(f"{'n':>5} {'A wall':>8} {'B wall':>8} {'A cpu':>8} {'B cpu':>8} {'speed-up':>9} {'same run':>8}")
+    formation_run(ns[0], t1, options=both)                  # warm-up: imports, shape files
+    rows = []
+    for n in ns:
+        a, b = [], []
+        for _ in range(max(1, repeat)):
+            a.append(formation_run(n, t2, options=options, mark=t1))
+            b.append(formation_run(n, t2, options=both, mark=t1))
+        ratios = [x["wall_cost"] / y["wall_cost"] for x, y in zip(a, b)]
+        same = all(x["final_m1"] == y["final_m1"] and x["contacts"] == y["contacts"]
+                   and x["min_pair_distance"] == y["min_pair_distance"] for x, y in zip(a, b))
+        row = {"n": n, "a_wall": [x["wall_cost"] for x in a], "b_wall": [y["wall_cost"] for y in b],
+               "a_cpu": [x["cost"] for x in a], "b_cpu": [y["cost"] for y in b],
+               "speedups": ratios, "speedup_median": float(np.median(ratios)), "same_results": same,
+               "contacts": [x["contacts"] for x in a]}
+        med = {k: float(np.median(row[k])) for k in ("a_wall", "b_wall", "a_cpu", "b_cpu")}
+        print(f"{n:>5} {med['a_wall']:>8.3f} {med['b_wall']:>8.3f} {med['a_cpu']:>8.3f} {med['b_cpu']:>8.3f} "
+              f"{'x%.2f' % row['speedup_median']:>9} {str(same):>8}", flush=True)
+        rows.append(row)
+    return rows
 
 
 def formation_speed(ns, timeouts, repeat, base_pkg, options) -> list[dict]:
@@ -230,7 +331,46 @@ def r_body(prof) -> float:
     return prof.r_body
 
 
-def main(argv: list[str] | None = None) -> int:
+def key_values(items: list[str]) -> dict:
+    """KEY=VALUE strings (VALUE in JSON) as a dict."""
+    out = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        out[key] = json.loads(value)
+    return out
+
+
+def other_mode(args, options: dict, versus: dict) -> int:
+    """--step-order, --loading or --formation: run it, print its final JSON line."""
+    if args.step_order:
+        clients, robots = (4, 20) if args.quick else args.step_order
+        row = step_order(clients, robots, 1 if args.quick else max(3, args.repeat))
+        print(json.dumps({"benchmark": "physics_speed", "mode": "step_order", **row}))
+        return 0
+    if args.loading:
+        ns = [10, 100] if args.quick and args.n == [10, 50, 200, 350] else args.n
+        rows = loading(ns, args.profile, options, args.repeat)
+        print(json.dumps({"benchmark": "physics_speed", "mode": "loading", "profile": args.profile,
+                          "options": options, "loading": rows}))
+        return 0
+    base_pkg = load_checkout(args.baseline) if args.baseline else None
+    timeouts = [0.3, 0.8] if args.quick else args.timeouts
+    ns = [10] if args.quick and args.n == [10, 50, 200, 350] else args.n
+    if versus:
+        rows = versus_speed(ns, timeouts, args.repeat, options, versus)
+    else:
+        rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options)
+    try:
+        load = list(os.getloadavg())
+    except OSError:
+        load = None
+    print(json.dumps({"benchmark": "physics_speed", "mode": "formation", "timeouts": timeouts,
+                      "options": options, "versus": versus, "baseline": args.baseline, "load_average": load,
+                      "formation": rows}))
+    return 0
+
+
+def make_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short runs (about 1/4 of the time)")
     ap.add_argument("--n", type=int, nargs="*", default=[10, 50, 200, 350])
@@ -247,26 +387,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeouts", type=float, nargs=2, default=[1.0, 4.0], metavar=("T1", "T2"))
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a BulletSettings option for this tree's world (repeatable), e.g. solver_batch=256")
+    ap.add_argument("--step-order", type=int, nargs=2, metavar=("CLIENTS", "ROBOTS"),
+                    help="cost of stepping independent clients client by client against round-robin")
+    ap.add_argument("--loading", action="store_true",
+                    help="time making a world and loading n robots (CPU ms per robot), fresh and again")
+    ap.add_argument("--versus", action="append", default=[], metavar="KEY=VALUE",
+                    help="with --formation: A/B of this tree's options, B adds these (e.g. workers=2)")
     ap.add_argument("--baseline", metavar="DIR",
                     help="another checkout to compare with: runs alternate, RTF ratios printed")
-    args = ap.parse_args(argv)
-    options = {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        options[key] = json.loads(value)
-    if args.formation:
-        base_pkg = load_checkout(args.baseline) if args.baseline else None
-        timeouts = [0.3, 0.8] if args.quick else args.timeouts
-        ns = [10] if args.quick and args.n == [10, 50, 200, 350] else args.n
-        rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options)
-        try:
-            load = list(os.getloadavg())
-        except OSError:
-            load = None
-        print(json.dumps({"benchmark": "physics_speed", "mode": "formation", "timeouts": timeouts,
-                          "options": options, "baseline": args.baseline, "load_average": load,
-                          "formation": rows}))
-        return 0
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
+    options, versus = key_values(args.set), key_values(args.versus)
+    if args.step_order or args.loading or args.formation:
+        return other_mode(args, options, versus)
     base = load_baseline(args.baseline) if args.baseline else None
     settings = BulletSettings(contact_polling=args.polling, merge_fixed_links=not args.no_merge,
                               solver_iterations=args.iterations, **options)
