@@ -109,7 +109,7 @@ class BulletSettings:
     # Worker processes that run the region clients (bullet_parallel): 1 runs them all in this
     # process. Each client makes the same pybullet calls in either case, so the results are
     # bit-identical; ghosts and hand-overs are exchanged every physics step. Off by default: the
-    # speed-up needs free cores (docs/physics.md).
+    # speed-up needs free cores (docs/physics.md). Not with the GUI (one client, in this process).
     workers: int = rule(1, lo=1, hi=64, help="processes that run the region clients (1: this one)")
     # "physics": every physics step (pairs near enough to touch, by pair queries; everything at the
     # end of the period); "physics-global": one global query every physics step (reference, slow);
