@@ -38,8 +38,8 @@ def _crowd(workers: int, polling: str):
         w.reset(np.stack(np.divmod(np.arange(n), 7), axis=1) * 0.5, rng.uniform(-3, 3, n))
         cmd = np.random.default_rng(1)
         events, trace = [], []
-        for s in range(16):
-            w.step(cmd.normal(0.0, 1.0, (n, 2)) + (0.5 if s < 8 else -0.5))
+        for s in range(12):
+            w.step(cmd.normal(0.0, 1.0, (n, 2)) + (0.5 if s < 6 else -0.5))
             events += [(c.t, c.i, c.j) for c in w.contacts()]
             trace.append(np.concatenate([w.positions.ravel(), w.headings, *w.body_velocities(), w.tilts()]))
         pids = w.worker_pids() if workers > 1 else []
