@@ -49,15 +49,29 @@ def run_starts(values: np.ndarray) -> np.ndarray:
     return np.repeat(starts, length)
 
 
+def run_firsts(groups: np.ndarray) -> np.ndarray:
+    """For a sorted array, True at the first element of each run of equal elements."""
+    starts = np.empty(len(groups), bool)
+    starts[:1] = True
+    np.not_equal(groups[1:], groups[:-1], out=starts[1:])
+    return starts
+
+
 def first_where(robot: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Index of each robot's first entry with `mask` set, for entries already sorted by robot (and,
     within a robot, by preference: the robot-target table is sorted by distance, so this is the nearest)."""
     idx = mask.nonzero()[0]
-    g = robot[idx]
-    starts = np.empty(len(g), bool)
-    starts[:1] = True
-    np.not_equal(g[1:], g[:-1], out=starts[1:])
-    return idx[starts]
+    return idx[run_firsts(robot[idx])]
+
+
+def unique_index(values: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(values, return_inverse=True) for integers in [0, n), by marking instead of sorting."""
+    seen = np.zeros(n, bool)
+    seen[values] = True
+    unique = seen.nonzero()[0]
+    slot = np.empty(n, np.int64)
+    slot[unique] = np.arange(len(unique))
+    return unique, slot[values]
 
 
 
@@ -68,6 +82,12 @@ class NeighbourPairs(NamedTuple):
     j: np.ndarray
     dist: np.ndarray        # ||p_i - p_j||
     offset: np.ndarray      # p_i - p_j as complex x + iy
+
+
+def heard_value(values: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """What robot j broadcast last cycle (`values[j]`) as robot i hears it, for pairs (i, j) that
+    `meanshift.heard_pairs` returned (a sensed neighbour beyond the radio's range is never read here)."""
+    return values[j]
 
 
 def neighbours_to_targets(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.ndarray,

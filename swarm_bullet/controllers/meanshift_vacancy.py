@@ -80,8 +80,9 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
     if own is not None:
         # the robot is its own candidate through index n + i, its memory, after the n broadcasts: the candidate
         # order (by index) counts it as i (freshest_relay), so ties resolve as with the broadcasts
-        hop_prev, stamp_prev = np.r_[hop_prev, own.hop], np.r_[stamp_prev, own.stamp]
-        at_prev = np.r_[at_prev, own.at]
+        hop_prev = np.concatenate((hop_prev, own.hop))
+        stamp_prev = np.concatenate((stamp_prev, own.stamp))
+        at_prev = np.concatenate((at_prev, own.at))
     ci, cj = relay_candidates(heard, n, p.vacancy_memory, own is not None)
     if p.vacancy_skip_seen:
         # a report of a vacancy inside i's own range is one i sees taken (else i would see it free and report

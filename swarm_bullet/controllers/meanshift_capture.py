@@ -1,0 +1,158 @@
+"""Capture, shift and follow for the mean-shift law's "improved" variant (`MeanShiftParams.capture`,
+`shift_angle`, `capture_unique`, `capture_gain`, `shift_follow`).
+
+The paper's mean-shift term (14) approaches a free target exponentially and parks a robot between two
+free targets of equal weight; these moves put a robot that is within the capture radius of a target
+no nearer neighbour holds straight onto it, and let a settled robot step deeper along its hop gradient
+(8) so that a vacancy walks toward the blocked robots (docs/controller.md, "Capture radius", "Shift").
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .meanshift_density import LivePairs
+from .meanshift_tables import (
+    NeighbourPairs,
+    first_where,
+    gain_of,
+    heard_value,
+    neighbours_to_targets,
+    run_firsts,
+    unique_index,
+)
+
+if TYPE_CHECKING:
+    from .meanshift import MeanShiftParams
+
+def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np.ndarray, mean_shift: np.ndarray,
+                      h_prev: np.ndarray, spacing: float, gain: Any, n: int, p: MeanShiftParams,
+                      P: np.ndarray | None = None, Q: np.ndarray | None = None, nb: NeighbourPairs | None = None,
+                      goal: np.ndarray | None = None, clear: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Capture (improved): a robot within the capture radius of a target that no nearer neighbour holds
+    (a live pair) treats it as its own and goes straight onto it: no parking between two free targets,
+    no flipping. Shift: a capturing robot with a blocked robot within reach (h_i < n) that sees a free
+    target within shift_angle of its hop gradient (8) moves onto that one instead, so the vacancy walks
+    toward the blocked robots. Both move at `gain` (q_k - p_i) (`capture_gain`: a number or one per robot).
+    Overwrites those robots' rows of `mean_shift`; returns ("capturing", "shifting") per robot.
+    `capture_unique` (needs P, Q, nb): a robot captures only a target it is the nearest robot to
+    (ties to the lower index). `goal`: if given, the target each capturing or shifting robot moves onto
+    is written into it. `clear`: each robot's nearest-neighbour distance, if known (nearest_holder)."""
+    capturing = np.zeros(n, bool)
+    shifting = np.zeros(n, bool)
+    if not p.capture:
+        return capturing, shifting
+    ri, td, oz = live.robot, live.dist, live.offset
+    radius = p.capture_fraction * spacing if p.capture_fraction > 0 else p.delta_1
+    own = td <= radius                                                      # (live pairs only: psi > 0)
+    if own.any():
+        first = first_where(ri, own)                                        # the nearest such target
+        if p.capture_unique:
+            # a robot nearer q_k than (2 r_body + clearance) / 2 is its nearest robot: no pair is ever closer
+            # than 2 r_body + clearance (pairwise bound); only the others are checked
+            check = (td[first] >= p.r_body + 0.5 * p.body_clearance).nonzero()[0]
+            if len(check):
+                win = np.ones(len(first), bool)
+                win[check] = nearest_holder(nb, P, Q, ri[first[check]], live.target[first[check]], td[first[check]], n,
+                                            clear)
+                first = first[win]
+        mean_shift[ri[first]] = gain_of(gain, ri[first]) * oz[first].view(float).reshape(-1, 2)
+        capturing[ri[first]] = True
+        if goal is not None:
+            goal[ri[first]] = live.target[first]
+    if p.shift_angle > 0 and p.variant == "improved":
+        shifter = capturing & (h_prev < n) & (gnorm > 0)                   # per robot
+        cand = (w > 0) & (td > p.delta_1) & shifter[ri] & (cos >= np.cos(np.radians(p.shift_angle)))
+        if cand.any():
+            first = first_where(ri, cand)
+            mean_shift[ri[first]] = gain_of(gain, ri[first]) * oz[first].view(float).reshape(-1, 2)
+            capturing[ri[first]] = False
+            shifting[ri[first]] = True
+            if goal is not None:
+                goal[ri[first]] = live.target[first]
+    return capturing, shifting
+
+
+def nearest_holder(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.ndarray, targets: np.ndarray,
+                   dist: np.ndarray, n: int, clear: np.ndarray | None = None) -> np.ndarray:
+    """Per (robot i, target k) (one per robot): is no neighbour of i nearer q_k, or as near with a lower
+    index? A robot at least as near q_k as i is within 2 ||q_k - p_i|| of i, so within r_s for a target
+    in the capture radius: the neighbour pairs N_i hold every rival. `clear` (optional): each robot's
+    distance to its nearest neighbour; a robot with none within 2 ||q_k - p_i|| (plus 1e-8 m for the tie
+    width and rounding) has no rival, and its pairs are not read."""
+    if clear is not None:
+        check = (clear[robots] <= 2.0 * dist + 1e-8).nonzero()[0]
+        won = np.ones(len(robots), bool)
+        if len(check):
+            won[check] = nearest_holder(nb, P, Q, robots[check], targets[check], dist[check], n)
+        return won
+    _, c, j, d_j = neighbours_to_targets(nb, P, Q, robots, targets, n)
+    beaten = (d_j < dist[c] - 1e-9) | ((np.abs(d_j - dist[c]) <= 1e-9) & (j < robots[c]))
+    return np.bincount(c, weights=beaten, minlength=len(robots)) == 0
+
+
+def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams, active: np.ndarray | None = None) -> Any:
+    """The gain of the capture and shift moves: kappa_rho (14), or `capture_gain` for a robot with no
+    neighbour within r_avoid (with one, avoidance (16) must still win against the pull onto a target that
+    both robots are equally near, or the two press on each other for good). `active` (capture_past_failed):
+    failed neighbours do not count (they cannot press)."""
+    if p.capture_gain <= 0:
+        return p.kappa_rho
+    close = nb.dist < p.r_avoid
+    if active is not None:
+        close &= active[nb.j]
+    crowded = np.bincount(nb.i[close], minlength=n) > 0
+    return np.where(crowded, p.kappa_rho, p.capture_gain)
+
+
+def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: NeighbourPairs, target_tree: Any,
+                  shifting_before: np.ndarray, grad: np.ndarray, gnorm: np.ndarray, capturing: np.ndarray,
+                  shifting: np.ndarray, mean_shift: np.ndarray, h_prev: np.ndarray, spacing: float, gain: Any,
+                  n: int, p: MeanShiftParams, goal: np.ndarray | None = None, h_own: np.ndarray | None = None,
+                  clear: np.ndarray | None = None) -> None:
+    """`shift_follow` (improved): a settled robot that would shift (capturing, a blocked robot within reach,
+    h_i < n) also moves onto an adjacent target (within 1.5 l) that a neighbour j broadcast last cycle it is
+    leaving ("shifting") and is still on (j's nearest target, within the capture radius, with j the robot
+    nearest it), if that
+    target lies within shift_angle of its hop gradient (8). The robots of a strand then move up together,
+    one hop per cycle, instead of each waiting until the target ahead looks free. Only a j whose broadcast
+    hop count is above i's own is followed: h rises strictly along every chain of followers, so they
+    cannot form a ring that circulates for good (seen in a maze). Updates `mean_shift`, `capturing` and
+    `shifting` in place; `shifting_before`: last cycle's "shifting" broadcasts; `nb`: the sensed
+    neighbour pairs; `h_prev`: the hop counts the neighbours broadcast, `h_own`: each robot's own last h_i
+    (own_memory; None: h_prev); `clear`: as for nearest_holder. The candidates start from the few shifting
+    neighbours."""
+    h_own = h_prev if h_own is None else h_own
+    ready = capturing & ~shifting & (h_own < n) & (gnorm > 0)
+    pairs = (ready[heard.i] & heard_value(shifting_before, heard.i, heard.j)).nonzero()[0]
+    if not len(pairs):
+        return
+    i, j = heard.i[pairs], heard.j[pairs]
+    up = heard_value(h_prev, i, j) > h_own[i]                               # hop counts rise along a chain: no ring
+    i, j = i[up], j[up]
+    if not len(i):
+        return
+    radius = p.capture_fraction * spacing if p.capture_fraction > 0 else p.delta_1
+    leavers, row = unique_index(j, n)
+    d_on, k_on = target_tree.query(P[leavers])                             # the target each leaver is on ...
+    still = d_on <= radius
+    on = still.nonzero()[0]
+    still[on] = nearest_holder(nb, P, Q, leavers[on], k_on[on], d_on[on], n, clear)   # ... if it is its nearest robot
+    keep = still[row]
+    i, j, k = i[keep], j[keep], k_on[row][keep]
+    o = Q[k] - P[i]
+    d = np.hypot(o[:, 0], o[:, 1])
+    cos = (o[:, 0] * grad[i, 0] + o[:, 1] * grad[i, 1]) / np.maximum(gnorm[i] * d, 1e-12)
+    ok = ((d > p.delta_1) & (d <= min(1.5 * spacing + 1e-9, p.r_s - p.target_margin))
+          & (cos >= np.cos(np.radians(p.shift_angle)))).nonzero()[0]
+    if not len(ok):
+        return
+    ok = ok[np.lexsort((d[ok], i[ok]))]                                     # per robot, the nearest such target
+    first = ok[run_firsts(i[ok])]
+    mean_shift[i[first]] = gain_of(gain, i[first]) * o[first]
+    capturing[i[first]] = False
+    shifting[i[first]] = True
+    if goal is not None:
+        goal[i[first]] = k[first]
