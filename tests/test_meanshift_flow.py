@@ -93,11 +93,11 @@ def test_shift_follow_moves_onto_the_target_a_shifting_neighbour_leaves():
     Q = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
     P = np.array([[0.0, 0.0], [1.0, 0.0]])                                # 1 shifts toward q_2, 0 is behind it
     target_tree = cKDTree(Q)
-    nb, *_ = ms.sense(P, target_tree, p)
+    nb, ri, tk, td, _ = ms.sense(P, target_tree, p)
     grad = np.array([[1.0, 0.0], [1.0, 0.0]])                              # away from the blocked robots at -x
     capturing, shifting = np.array([True, False]), np.array([False, True])
     mean_shift = np.zeros((2, 2))
-    args = (P, Q, nb, nb, target_tree)
+    args = (P, Q, nb, nb, ms.SensedTargets(ri, tk, td, p.r_s, target_tree))
     rest = (grad, np.ones(2), capturing.copy(), shifting.copy(), mean_shift, np.array([1, 2]), 1.0, p.kappa_rho, 2, p)
     ms.follow_shifts(*args, np.array([False, True]), *rest)
     assert rest[3].tolist() == [True, True] and not rest[2][0]

@@ -58,7 +58,7 @@ from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
 from .meanshift_spares import law_targets
 from .meanshift_capture import capture_and_shift, capture_gains, follow_shifts, nearest_holder
-from .meanshift_tables import NeighbourPairs
+from .meanshift_tables import NeighbourPairs, SensedTargets
 from .meanshift_vacancy import (
     VacancyReports,
     vacancy_escape,
@@ -480,6 +480,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     active = np.ones(n, bool) if sensed.active is None else np.asarray(sensed.active, bool)
 
     nb, ri, tk, td, _ = sense(P, state.target_tree, p)                        # N_i and Q_i
+    sensed_targets = SensedTargets(ri, tk, td, p.r_s, state.target_tree)
     heard = heard_pairs(nb, sensed.comm_range)
     density, occupied = local_density(P, ri, tk, td, n, p, with_occupancy=p.blocked_rule == "occupied",
                                       saturate=True)                        # (4)-(6)
@@ -500,13 +501,13 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     h_new, w, grad, gnorm, cos = roles_and_weights(P, heard, h_own, h_prev_j, h_min, h_common, live, blocked,
                                              has_targets, n, p)             # (7)-(10), (15)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
-    gain = capture_gains(nb, n, p, None if active.all() or not p.capture_past_failed else active)
-    clear = group_min(nb.dist, nb.i, n, empty=np.inf) if p.capture_unique else None   # nearest neighbour
+    clear = group_min(nb.dist, nb.i, n, empty=np.inf) if p.capture_unique or p.capture_gain > 0 else None
+    gain = capture_gains(nb, n, p, None if active.all() or not p.capture_past_failed else active, clear)
     goal = np.full(n, -1, np.int64) if p.shift_commit else None
     capturing, shifting = capture_and_shift(live, w, gnorm, cos, mean_shift, h_own, state.spacing, gain, n, p,
                                             P, Q, nb, goal, clear)
     if p.shift_follow and p.shift_angle > 0 and p.capture:
-        follow_shifts(P, Q, heard, nb, state.target_tree, state.shifting, grad, gnorm, capturing, shifting,
+        follow_shifts(P, Q, heard, nb, sensed_targets, state.shifting, grad, gnorm, capturing, shifting,
                       mean_shift, h_prev, state.spacing, gain, n, p, goal, h_own, clear)
     if goal is not None and state.shift_goal is not None:
         keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, mean_shift, gain,

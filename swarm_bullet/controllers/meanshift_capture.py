@@ -16,9 +16,11 @@ import numpy as np
 from .meanshift_density import LivePairs
 from .meanshift_tables import (
     NeighbourPairs,
+    SensedTargets,
     first_where,
     gain_of,
     heard_value,
+    nearest_target,
     neighbours_to_targets,
     run_firsts,
     unique_index,
@@ -93,13 +95,17 @@ def nearest_holder(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.
     return np.bincount(c, weights=beaten, minlength=len(robots)) == 0
 
 
-def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams, active: np.ndarray | None = None) -> Any:
+def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams, active: np.ndarray | None = None,
+                  clear: np.ndarray | None = None) -> Any:
     """The gain of the capture and shift moves: kappa_rho (14), or `capture_gain` for a robot with no
     neighbour within r_avoid (with one, avoidance (16) must still win against the pull onto a target that
     both robots are equally near, or the two press on each other for good). `active` (capture_past_failed):
-    failed neighbours do not count (they cannot press)."""
+    failed neighbours do not count (they cannot press). `clear`: each robot's nearest-neighbour distance,
+    if known (then, with every neighbour counting, a robot is crowded iff it is below r_avoid)."""
     if p.capture_gain <= 0:
         return p.kappa_rho
+    if active is None and clear is not None:
+        return np.where(clear < p.r_avoid, p.kappa_rho, p.capture_gain)
     close = nb.dist < p.r_avoid
     if active is not None:
         close &= active[nb.j]
@@ -107,7 +113,7 @@ def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams, active: np.nda
     return np.where(crowded, p.kappa_rho, p.capture_gain)
 
 
-def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: NeighbourPairs, target_tree: Any,
+def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: NeighbourPairs, targets: SensedTargets,
                   shifting_before: np.ndarray, grad: np.ndarray, gnorm: np.ndarray, capturing: np.ndarray,
                   shifting: np.ndarray, mean_shift: np.ndarray, h_prev: np.ndarray, spacing: float, gain: Any,
                   n: int, p: MeanShiftParams, goal: np.ndarray | None = None, h_own: np.ndarray | None = None,
@@ -120,8 +126,8 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     one hop per cycle, instead of each waiting until the target ahead looks free. Only a j whose broadcast
     hop count is above i's own is followed: h rises strictly along every chain of followers, so they
     cannot form a ring that circulates for good (seen in a maze). Updates `mean_shift`, `capturing` and
-    `shifting` in place; `shifting_before`: last cycle's "shifting" broadcasts; `nb`: the sensed
-    neighbour pairs; `h_prev`: the hop counts the neighbours broadcast, `h_own`: each robot's own last h_i
+    `shifting` in place; `shifting_before`: last cycle's "shifting" broadcasts; `nb`, `targets`: the sensed
+    neighbour and target pairs; `h_prev`: the hop counts the neighbours broadcast, `h_own`: each robot's own last h_i
     (own_memory; None: h_prev); `clear`: as for nearest_holder. The candidates start from the few shifting
     neighbours."""
     h_own = h_prev if h_own is None else h_own
@@ -136,8 +142,8 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
         return
     radius = p.capture_fraction * spacing if p.capture_fraction > 0 else p.delta_1
     leavers, row = unique_index(j, n)
-    d_on, k_on = target_tree.query(P[leavers])                             # the target each leaver is on ...
-    still = d_on <= radius
+    d_on, k_on = nearest_target(targets, P, leavers, n, radius)            # the target each leaver is on ...
+    still = k_on >= 0
     on = still.nonzero()[0]
     still[on] = nearest_holder(nb, P, Q, leavers[on], k_on[on], d_on[on], n, clear)   # ... if it is its nearest robot
     keep = still[row]

@@ -7,7 +7,7 @@ each group, with no sort per query.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -38,15 +38,9 @@ def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int) ->
 
 def run_starts(values: np.ndarray) -> np.ndarray:
     """For a sorted array, the index of the first element equal to each element."""
-    count = len(values)
-    change = np.empty(count, bool)
-    change[:1] = True
-    np.not_equal(values[1:], values[:-1], out=change[1:])
-    starts = change.nonzero()[0]
-    length = np.empty(len(starts), np.int64)                                # of each run
-    length[:-1] = starts[1:] - starts[:-1]
-    length[-1:] = count - starts[-1:]
-    return np.repeat(starts, length)
+    index = np.arange(len(values))
+    index[~run_firsts(values)] = 0                                          # a run's first element keeps its index
+    return np.maximum.accumulate(index)                                     # ... which the rest of the run carry
 
 
 def run_firsts(groups: np.ndarray) -> np.ndarray:
@@ -88,6 +82,39 @@ def heard_value(values: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """What robot j broadcast last cycle (`values[j]`) as robot i hears it, for pairs (i, j) that
     `meanshift.heard_pairs` returned (a sensed neighbour beyond the radio's range is never read here)."""
     return values[j]
+
+
+class SensedTargets(NamedTuple):
+    """Every (robot, target) pair within r_s, in no order (meanshift.sense: Q_i before any target_margin),
+    and the target tree it came from."""
+
+    robot: np.ndarray
+    target: np.ndarray
+    dist: np.ndarray        # ||q_k - p_i||, as the target tree's own queries give it
+    r_s: float
+    tree: Any               # cKDTree over Q
+
+
+def nearest_target(sensed: SensedTargets, P: np.ndarray, robots: np.ndarray, n: int, within: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Per robot of `robots`, its nearest target if that is within `within` m, as (distance, target index);
+    (inf, -1) if none is. Read from the sensed pairs when `within` <= r_s (they hold every target within
+    r_s, with the distances the tree's nearest-neighbour query returns; exact ties go to the lower target
+    index), else from the tree."""
+    if within > sensed.r_s:
+        d, k = sensed.tree.query(P[robots])
+        far = d > within
+        return np.where(far, np.inf, d), np.where(far, -1, k)
+    slot = np.full(n, -1)
+    slot[robots] = np.arange(len(robots))
+    sel = ((slot[sensed.robot] >= 0) & (sensed.dist <= within)).nonzero()[0]
+    c, d, k = slot[sensed.robot[sel]], sensed.dist[sel], sensed.target[sel]
+    order = np.lexsort((k, d, c))
+    first = order[run_firsts(c[order])]
+    dist = np.full(len(robots), np.inf)
+    target = np.full(len(robots), -1, np.int64)
+    dist[c[first]], target[c[first]] = d[first], k[first]
+    return dist, target
 
 
 def neighbours_to_targets(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.ndarray,

@@ -38,7 +38,7 @@ def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray,
     -1 for a robot with no candidate. Two group extrema instead of a sort: hop (n + 1) + j orders by
     (hop, j) exactly, and its minimum names j. `private`: candidate n + i is robot i's own memory
     (relay_candidates); it ranks as i (i is never its own neighbour) and is returned as n + i."""
-    rank = np.where(cj >= n, cj - n, cj) if private else cj
+    rank = cj % max(n, 1) if private else cj                                # n + i ranks as i
     h = hop[cj]
     if stamp is not None:
         s = stamp[cj]
@@ -143,7 +143,8 @@ def yield_to_capturers(escape: np.ndarray, escaping: np.ndarray, heard: Neighbou
     neighbour within r_avoid that broadcast "capturing" last cycle (it slides round it instead of
     shoving it off its target through (16)); its speed does not grow."""
     ni, nj, nd = heard.i, heard.j, heard.dist
-    press = (escaping[ni] & capturing_before[nj] & (nd < p.r_avoid)).nonzero()[0]
+    press = escaping[ni].nonzero()[0]                                       # the pairs of the few escaping robots
+    press = press[capturing_before[nj[press]] & (nd[press] < p.r_avoid)]
     if not len(press):
         return escape
     pi, o, d = ni[press], heard.offset[press], np.maximum(nd[press], 1e-12)
