@@ -480,14 +480,16 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     active = np.ones(n, bool) if sensed.active is None else np.asarray(sensed.active, bool)
 
     nb, ri, tk, td, _ = sense(P, state.target_tree, p)                        # N_i and Q_i
-    sensed_targets = SensedTargets(ri, tk, td, p.r_s, state.target_tree)
     heard = heard_pairs(nb, sensed.comm_range)
-    density, occupied = local_density(P, ri, tk, td, n, p, with_occupancy=p.blocked_rule == "occupied",
-                                      saturate=True)                        # (4)-(6)
+    density, occupied, *sole = local_density(P, ri, tk, td, n, p, with_occupancy=p.blocked_rule == "occupied",
+                                             saturate=True, with_sole=p.capture_unique)   # (4)-(6)
+    sole = sole[0] if sole else None                                        # i beyond doubt nearest q_k
+    sensed_targets = SensedTargets(ri, tk, td, p.r_s, state.target_tree, sole)
     if p.target_margin > 0:                                                 # Q_i: targets within r_s - margin
         in_q = td <= p.r_s - p.target_margin
         ri, tk, td, density = ri[in_q], tk[in_q], td[in_q], density[in_q]
         occupied = None if occupied is None else occupied[in_q]
+        sole = None if sole is None else sole[in_q]
     has_targets = np.bincount(ri, minlength=n) > 0                          # |Q_i| != 0
     blocked = None                                                          # "no-weight": decided with the weights
     if p.blocked_rule == "occupied":                                        # eq. (6), over every pair of Q_i
@@ -495,7 +497,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     h_prev, (h_own, own_report) = state.hop_count, own_reads(state, p)    # the neighbours' h_j; i's own h_i
     h_prev_j, h_min, h_common = hop_counts(heard, h_prev, n, p,
                                            aged_by(state.hop_stamp, heard, sensed, p))  # (7)
-    live = live_pairs(P, Q, ri, tk, td, density, n, p)
+    live = live_pairs(P, Q, ri, tk, td, density, n, p, sole)
     if p.capture_past_failed and not active.all():                          # a failed body's target is taken
         live = drop_covered_targets(live, P, Q, active, p.r_s, 2 * p.r_body + p.body_clearance)
     h_new, w, grad, gnorm, cos = roles_and_weights(P, heard, h_own, h_prev_j, h_min, h_common, live, blocked,

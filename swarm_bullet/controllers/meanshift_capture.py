@@ -54,7 +54,9 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
         if p.capture_unique:
             # a robot nearer q_k than (2 r_body + clearance) / 2 is its nearest robot: no pair is ever closer
             # than 2 r_body + clearance (pairwise bound); only the others are checked
-            check = (td[first] >= p.r_body + 0.5 * p.body_clearance).nonzero()[0]
+            # (live.sole: beyond doubt the nearest robot, from the density's sorted pairs)
+            check = td[first] >= p.r_body + 0.5 * p.body_clearance
+            check = (check if live.sole is None else check & ~live.sole[first]).nonzero()[0]
             if len(check):
                 win = np.ones(len(first), bool)
                 win[check] = nearest_holder(nb, P, Q, ri[first[check]], live.target[first[check]], td[first[check]], n,
@@ -142,9 +144,10 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
         return
     radius = p.capture_fraction * spacing if p.capture_fraction > 0 else p.delta_1
     leavers, row = unique_index(j, n)
-    d_on, k_on = nearest_target(targets, P, leavers, n, radius)            # the target each leaver is on ...
+    d_on, k_on, pair = nearest_target(targets, P, leavers, n, radius)      # the target each leaver is on ...
     still = k_on >= 0
-    on = still.nonzero()[0]
+    doubt = still if targets.sole is None else still & ~((pair >= 0) & targets.sole[pair])
+    on = doubt.nonzero()[0]
     still[on] = nearest_holder(nb, P, Q, leavers[on], k_on[on], d_on[on], n, clear)   # ... if it is its nearest robot
     keep = still[row]
     i, j, k = i[keep], j[keep], k_on[row][keep]

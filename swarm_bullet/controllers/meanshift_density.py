@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from .meanshift_tables import group_order, run_starts
+from .meanshift_tables import group_order, run_firsts, run_starts, tie_width
 from .safety import as_complex
 
 if TYPE_CHECKING:
@@ -33,10 +33,11 @@ def influence(d: np.ndarray, sigma: float, r_s: float) -> np.ndarray:
 
 
 def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: int,
-             p: MeanShiftParams, with_occupancy: bool = True, saturate: bool = False
-             ) -> tuple[np.ndarray, np.ndarray | None]:
+             p: MeanShiftParams, with_occupancy: bool = True, saturate: bool = False, with_sole: bool = False
+             ) -> tuple[np.ndarray, ...]:
     """rho_{i,k} of eq. (4) and the occupancy flag of (6) for every (robot i, target k) pair within r_s
     (the flag only `with_occupancy`; None otherwise: only blocked_rule "occupied" uses it).
+    `with_sole`: a third array, per pair, "robot i is beyond doubt the nearest robot to q_k" (`sole_nearest`).
 
     A neighbour j of i contributes to rho_{i,k} only if q_k is within r_s of j (g = 0 beyond, eq. (5)),
     so every contribution is a triple (i, j, k) with both (i, k) and (j, k) in the robot-target pair
@@ -52,13 +53,14 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
     """
     e_count = len(tk)
     if e_count == 0:
-        return np.zeros(0), (np.zeros(0, bool) if with_occupancy else None)
+        return (np.zeros(0), (np.zeros(0, bool) if with_occupancy else None)) + ((np.zeros(0, bool),) if with_sole else ())
     # work on the entries sorted by (target, distance): within a target's group, the entries before
     # entry a are the robots at most as far from q_k as robot a
     order, key_s = group_order(tk, td, p.r_s, int(tk.max()) + 1)
     ri_s, td_s, tk_s = ri[order], td[order], tk[order]
     index = np.arange(e_count)
-    group_start = run_starts(tk_s)                                          # first entry of each one's group
+    firsts = run_firsts(tk_s)
+    group_start = run_starts(tk_s, firsts)                                  # first entry of each one's group
     if p.density_rule == "closer":
         # strictly nearer robots only: those before the first entry at the same distance (a tie: neither counts)
         count = run_starts(key_s) - group_start
@@ -94,7 +96,23 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
         density = density + p.kappa_1 * influence(td, p.sigma, p.r_s)
         if with_occupancy:
             occupied = occupied | (td <= p.delta_1)
+    if with_sole:
+        return density, occupied, sole_nearest(order, td_s, firsts, tie_width(int(tk.max()) + 1, p.r_s, e_count), p.r_s)
     return density, occupied
+
+
+def sole_nearest(order: np.ndarray, td_s: np.ndarray, firsts: np.ndarray, ties: float, r_s: float) -> np.ndarray:
+    """Per (robot i, target k) pair, in input order: is i beyond doubt the nearest robot to q_k, every other
+    robot farther by more than 1e-9 m (meanshift_capture.nearest_holder's tie)? True when i's entry comes
+    first in k's group of the (target, distance) order (`order`, distances `td_s`, group starts `firsts`)
+    and the next entry of the group is farther by more than 1e-9 m + twice `ties` (tie_width: how far out
+    of order the sort may put two entries), and q_k is not within 1e-8 m of the edge of the range r_s (the
+    pairs hold every robot within r_s of q_k, so a rival beyond them would be farther than r_s)."""
+    sole_s = firsts & (td_s < r_s - 1e-8)
+    sole_s[:-1] &= firsts[1:] | (td_s[1:] - td_s[:-1] > 1e-9 + 2.0 * ties + 1e-12)
+    sole = np.empty(len(order), bool)
+    sole[order] = sole_s
+    return sole
 
 
 class LivePairs(NamedTuple):
@@ -112,11 +130,13 @@ class LivePairs(NamedTuple):
     density: np.ndarray     # rho_{i,k}, eq. (4)
     plain_weight: np.ndarray  # psi(omega_1 rho_{i,k} / rho_0), eq. (15) with phi = 0: > 0 on every live pair
     offset: np.ndarray      # q_k - p_i as complex x + iy
+    sole: np.ndarray | None = None  # i is beyond doubt the nearest robot to q_k (sole_nearest; None: not known)
 
 
 def live_pairs(P: np.ndarray, Q: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
-               density: np.ndarray, n: int, p: MeanShiftParams) -> LivePairs:
-    """The pairs with psi(omega_1 rho / rho_0) > 0 (15), sorted by (robot, distance): see `LivePairs`."""
+               density: np.ndarray, n: int, p: MeanShiftParams, sole: np.ndarray | None = None) -> LivePairs:
+    """The pairs with psi(omega_1 rho / rho_0) > 0 (15), sorted by (robot, distance): see `LivePairs`
+    (`sole`: per input pair, see sole_nearest)."""
     z_local = p.omega_1 * density / p.rho_0                                 # psi(z_local): psi of the plain density
     live = (z_local < 1.0).nonzero()[0]                                     # psi(z) = 0 for z >= 1 (15) ...
     w_local = weight(z_local[live])
@@ -126,4 +146,4 @@ def live_pairs(P: np.ndarray, Q: np.ndarray, ri: np.ndarray, tk: np.ndarray, td:
     ri = ri[live]
     tk = tk[live]
     offset = as_complex(Q)[tk] - as_complex(P)[ri]                          # q_k - p_i over the live pairs
-    return LivePairs(ri, tk, td[live], density[live], w_local, offset)
+    return LivePairs(ri, tk, td[live], density[live], w_local, offset, None if sole is None else sole[live])

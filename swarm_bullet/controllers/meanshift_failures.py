@@ -32,4 +32,4 @@ def drop_covered_targets(live: LivePairs, P: np.ndarray, Q: np.ndarray, active: 
     covered = np.zeros(len(live.robot), bool)
     covered[hit] = np.hypot(body[:, 0], body[:, 1]) <= r_s                 # a body i senses
     keep = (~covered).nonzero()[0]
-    return LivePairs(*(a[keep] for a in live))
+    return LivePairs(*(None if a is None else a[keep] for a in live))

@@ -36,10 +36,19 @@ def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int) ->
     return packed & low, packed & ~low
 
 
-def run_starts(values: np.ndarray) -> np.ndarray:
-    """For a sorted array, the index of the first element equal to each element."""
+def tie_width(groups: int, r_s: float, count: int) -> float:
+    """A bound (m) on how far out of distance order `group_order` can put two entries of one group: the
+    low bits of the key it overwrites, and the rounding of the key itself (4x the largest key's tie width)."""
+    bits = max(count - 1, 1).bit_length()
+    top = groups * (2.0 * r_s + 1.0)
+    return top * 2.0 ** ((0 if top * 2.0 ** (bits - 52) > 1e-7 else bits) - 50)
+
+
+def run_starts(values: np.ndarray, firsts: np.ndarray | None = None) -> np.ndarray:
+    """For a sorted array, the index of the first element equal to each element (`firsts`: run_firsts(values),
+    if known)."""
     index = np.arange(len(values))
-    index[~run_firsts(values)] = 0                                          # a run's first element keeps its index
+    index[~(run_firsts(values) if firsts is None else firsts)] = 0          # a run's first element keeps its index
     return np.maximum.accumulate(index)                                     # ... which the rest of the run carry
 
 
@@ -93,18 +102,19 @@ class SensedTargets(NamedTuple):
     dist: np.ndarray        # ||q_k - p_i||, as the target tree's own queries give it
     r_s: float
     tree: Any               # cKDTree over Q
+    sole: np.ndarray | None = None  # i is beyond doubt the nearest robot to q_k (meanshift_density.sole_nearest)
 
 
 def nearest_target(sensed: SensedTargets, P: np.ndarray, robots: np.ndarray, n: int, within: float
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Per robot of `robots`, its nearest target if that is within `within` m, as (distance, target index);
-    (inf, -1) if none is. Read from the sensed pairs when `within` <= r_s (they hold every target within
-    r_s, with the distances the tree's nearest-neighbour query returns; exact ties go to the lower target
-    index), else from the tree."""
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per robot of `robots`, its nearest target if that is within `within` m, as (distance, target index,
+    index of the pair in `sensed`); (inf, -1, -1) if none is. Read from the sensed pairs when `within` <= r_s
+    (they hold every target within r_s, with the distances the tree's nearest-neighbour query returns; exact
+    ties go to the lower target index), else from the tree (pair index -1)."""
     if within > sensed.r_s:
         d, k = sensed.tree.query(P[robots])
         far = d > within
-        return np.where(far, np.inf, d), np.where(far, -1, k)
+        return np.where(far, np.inf, d), np.where(far, -1, k), np.full(len(robots), -1)
     slot = np.full(n, -1)
     slot[robots] = np.arange(len(robots))
     sel = ((slot[sensed.robot] >= 0) & (sensed.dist <= within)).nonzero()[0]
@@ -113,8 +123,9 @@ def nearest_target(sensed: SensedTargets, P: np.ndarray, robots: np.ndarray, n: 
     first = order[run_firsts(c[order])]
     dist = np.full(len(robots), np.inf)
     target = np.full(len(robots), -1, np.int64)
-    dist[c[first]], target[c[first]] = d[first], k[first]
-    return dist, target
+    pair = np.full(len(robots), -1, np.int64)
+    dist[c[first]], target[c[first]], pair[c[first]] = d[first], k[first], sel[first]
+    return dist, target, pair
 
 
 def neighbours_to_targets(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.ndarray,
