@@ -478,6 +478,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         Q = state.target_tree.data
     n = len(P)
     active = np.ones(n, bool) if sensed.active is None else np.asarray(sensed.active, bool)
+    failed = p.capture_past_failed and sensed.active is not None and not active.all()   # a neighbour may be dead
 
     nb, ri, tk, td, _ = sense(P, state.target_tree, p)                        # N_i and Q_i
     heard = heard_pairs(nb, sensed.comm_range)
@@ -498,13 +499,13 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     h_prev_j, h_min, h_common = hop_counts(heard, h_prev, n, p,
                                            aged_by(state.hop_stamp, heard, sensed, p))  # (7)
     live = live_pairs(P, Q, ri, tk, td, density, n, p, sole)
-    if p.capture_past_failed and not active.all():                          # a failed body's target is taken
+    if failed:                                                              # a failed body's target is taken
         live = drop_covered_targets(live, P, Q, active, p.r_s, 2 * p.r_body + p.body_clearance)
     h_new, w, grad, gnorm, cos = roles_and_weights(P, heard, h_own, h_prev_j, h_min, h_common, live, blocked,
                                              has_targets, n, p)             # (7)-(10), (15)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     clear = group_min(nb.dist, nb.i, n, empty=np.inf) if p.capture_unique or p.capture_gain > 0 else None
-    gain = capture_gains(nb, n, p, None if active.all() or not p.capture_past_failed else active, clear)
+    gain = capture_gains(nb, n, p, active if failed else None, clear)
     goal = np.full(n, -1, np.int64) if p.shift_commit else None
     capturing, shifting = capture_and_shift(live, w, gnorm, cos, mean_shift, h_own, state.spacing, gain, n, p,
                                             P, Q, nb, goal, clear)
@@ -532,7 +533,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     guidance[escaping] = 0.0                                                # the report replaces (13)
 
     # collision avoidance (16) over j in N_i with d_ij <= r_avoid (never i itself), then the bound
-    avoidance = avoidance_velocity(P, nb.i, nb.j, nb.dist, p.r_avoid, p.kappa_c, avoided_pairs(nb, capturing, active, p),
+    avoidance = avoidance_velocity(P, nb.i, nb.j, nb.dist, p.r_avoid, p.kappa_c, avoided_pairs(nb, capturing, active, p, failed),
                                    nb.offset)
     v = guidance + mean_shift + avoidance + escape                          # eq. (11)
     v = bound_velocity(v, P, nb.i, nb.j, nb.dist, sensed.dt, p.r_body, p.v_max, rule=p.speed_bound,
@@ -547,13 +548,13 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                              **(own_memory_of(h_new, reports) if p.own_memory else {}))
 
 
-def avoided_pairs(nb: NeighbourPairs, capturing: np.ndarray, active: np.ndarray, p: MeanShiftParams
-                  ) -> np.ndarray | None:
+def avoided_pairs(nb: NeighbourPairs, capturing: np.ndarray, active: np.ndarray, p: MeanShiftParams,
+                  failed: bool | None = None) -> np.ndarray | None:
     """Which neighbour pairs the avoidance (16) sums over (None: every pair within r_avoid):
     `capture_priority` leaves out a capturing robot's non-capturing neighbours, `capture_past_failed`
-    a capturing robot's failed neighbours."""
+    a capturing robot's failed neighbours (`failed`: whether that applies, if already known)."""
     include = ~(capturing[nb.i] & ~capturing[nb.j]) if p.capture_priority else None
-    if p.capture_past_failed and not active.all():
+    if (p.capture_past_failed and not active.all()) if failed is None else failed:
         past = ~(capturing[nb.i] & ~active[nb.j])
         include = past if include is None else include & past
     return include

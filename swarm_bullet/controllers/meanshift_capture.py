@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .meanshift_density import LivePairs
+from .safety import as_complex
 from .meanshift_tables import (
     NeighbourPairs,
     SensedTargets,
@@ -133,13 +134,13 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     (own_memory; None: h_prev); `clear`: as for nearest_holder. The candidates start from the few shifting
     neighbours."""
     h_own = h_prev if h_own is None else h_own
-    ready = capturing & ~shifting & (h_own < n) & (gnorm > 0)
-    pairs = (ready[heard.i] & heard_value(shifting_before, heard.i, heard.j)).nonzero()[0]
-    if not len(pairs):
+    if not shifting_before.any():
         return
+    pairs = heard_value(shifting_before, heard.i, heard.j).nonzero()[0]    # j was leaving its target
     i, j = heard.i[pairs], heard.j[pairs]
-    up = heard_value(h_prev, i, j) > h_own[i]                               # hop counts rise along a chain: no ring
-    i, j = i[up], j[up]
+    ready = capturing[i] & ~shifting[i] & (h_own[i] < n) & (gnorm[i] > 0)   # i would shift ...
+    ready &= heard_value(h_prev, i, j) > h_own[i]                           # ... h rises along a chain: no ring
+    i, j = i[ready], j[ready]
     if not len(i):
         return
     radius = p.capture_fraction * spacing if p.capture_fraction > 0 else p.delta_1
@@ -151,16 +152,17 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     still[on] = nearest_holder(nb, P, Q, leavers[on], k_on[on], d_on[on], n, clear)   # ... if it is its nearest robot
     keep = still[row]
     i, j, k = i[keep], j[keep], k_on[row][keep]
-    o = Q[k] - P[i]
-    d = np.hypot(o[:, 0], o[:, 1])
-    cos = (o[:, 0] * grad[i, 0] + o[:, 1] * grad[i, 1]) / np.maximum(gnorm[i] * d, 1e-12)
+    o = as_complex(Q)[k] - as_complex(P)[i]                                 # q_k - p_i
+    d = np.hypot(o.real, o.imag)
+    g = as_complex(grad)[i]
+    cos = (o.real * g.real + o.imag * g.imag) / np.maximum(gnorm[i] * d, 1e-12)
     ok = ((d > p.delta_1) & (d <= min(1.5 * spacing + 1e-9, p.r_s - p.target_margin))
           & (cos >= np.cos(np.radians(p.shift_angle)))).nonzero()[0]
     if not len(ok):
         return
     ok = ok[np.lexsort((d[ok], i[ok]))]                                     # per robot, the nearest such target
     first = ok[run_firsts(i[ok])]
-    mean_shift[i[first]] = gain_of(gain, i[first]) * o[first]
+    mean_shift[i[first]] = gain_of(gain, i[first]) * o[first].view(float).reshape(-1, 2)
     capturing[i[first]] = False
     shifting[i[first]] = True
     if goal is not None:
