@@ -1,0 +1,95 @@
+"""The shortcuts that keep the mean-shift step cheap give the same answers as the plain computations
+they stand for: the table helpers against numpy / cKDTree, nearest_holder with and without its
+nearest-neighbour filter, and whole runs with the "beyond doubt the nearest robot" marks turned off."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from swarm_bullet.controllers import meanshift as ms
+from swarm_bullet.controllers import meanshift_density as dens
+from swarm_bullet.controllers import meanshift_tables as tables
+from swarm_bullet.controllers.base import Sensed
+from swarm_bullet.controllers.safety import group_min
+from swarm_bullet.placement import start_positions
+from swarm_bullet.shapes import make_shape
+
+
+def _scene(seed: int, n: int = 60, m: int = 70, ties: bool = False):
+    """Robots and targets on a 6 m square; `ties`: some robots placed exactly equally far from a target."""
+    rng = np.random.default_rng(seed)
+    Q = rng.uniform(0, 6, (m, 2))
+    P = rng.uniform(-0.5, 6.5, (n, 2))
+    if ties:
+        for a in range(0, 10, 2):                                           # pairs mirrored about a target
+            P[a], P[a + 1] = Q[a] + [0.25, 0.1], Q[a] - [0.25, 0.1]
+    return P, Q
+
+
+def test_unique_index_matches_numpy_unique():
+    values = np.random.default_rng(0).integers(0, 50, 300)
+    unique, row = tables.unique_index(values, 50)
+    ref_unique, ref_row = np.unique(values, return_inverse=True)
+    assert unique.tolist() == ref_unique.tolist() and row.tolist() == ref_row.tolist()
+
+
+@pytest.mark.parametrize("within", [0.6, 1.7, 2.5])
+def test_nearest_target_matches_the_tree_query(within):
+    p = ms.MeanShiftParams()
+    for seed in range(5):
+        P, Q = _scene(seed)
+        tree = cKDTree(Q)
+        _, ri, tk, td, _ = ms.sense(P, tree, p)
+        sensed = tables.SensedTargets(ri, tk, td, p.r_s, tree)
+        robots = np.arange(0, len(P), 3)
+        dist, target, pair = tables.nearest_target(sensed, P, robots, len(P), within)
+        ref_d, ref_k = tree.query(P[robots])
+        near = ref_d <= within
+        assert np.array_equal(dist[near], ref_d[near]) and np.array_equal(target[near], ref_k[near])
+        assert np.all(np.isinf(dist[~near])) and np.all(target[~near] == -1)
+        found = pair >= 0
+        assert np.array_equal(tk[pair[found]], target[found]) and np.array_equal(ri[pair[found]], robots[found])
+
+
+@pytest.mark.parametrize("ties", [False, True])
+def test_nearest_holder_filter_and_sole_marks_agree_with_the_full_check(ties):
+    p = ms.MeanShiftParams()
+    for seed in range(6):
+        P, Q = _scene(seed, ties=ties)
+        n = len(P)
+        nb, ri, tk, td, _ = ms.sense(P, cKDTree(Q), p)
+        clear = group_min(nb.dist, nb.i, n, empty=np.inf)
+        first = tables.first_where(ri[np.lexsort((td, ri))], np.ones(len(ri), bool))   # one pair per robot
+        order = np.lexsort((td, ri))[first]
+        full = ms.nearest_holder(nb, P, Q, ri[order], tk[order], td[order], n)
+        assert np.array_equal(ms.nearest_holder(nb, P, Q, ri[order], tk[order], td[order], n, clear), full)
+        _, _, sole = dens.local_density(P, ri, tk, td, n, p, with_occupancy=False, saturate=True, with_sole=True)
+        every = np.arange(len(ri))
+        holder = np.array([ms.nearest_holder(nb, P, Q, ri[e:e + 1], tk[e:e + 1], td[e:e + 1], n)[0] for e in every])
+        assert np.all(holder[sole])                                         # a mark is never wrong ...
+        assert sole.sum() > 0.5 * holder.sum()                              # ... and it spares most checks
+    if ties:                                                                # mirrored robots: neither is marked
+        tie = (tk == 0) & np.isin(ri, [0, 1])
+        assert not sole[tie].any()
+
+
+def _run(shape: str, n: int, steps: int, overrides: dict) -> list[np.ndarray]:
+    params = ms.make_params("paper-sim", overrides)
+    targets = make_shape(shape, n, 1.0).targets
+    P, _ = start_positions(targets, n, 0, "around")
+    state = ms.init(n, targets, params, np.random.default_rng(0))
+    out = []
+    for k in range(steps):
+        v, state = ms.step(Sensed(P, targets, 0.1, 0.1 * k), state, params, np.random.default_rng(0))
+        out += [v, state.hop_count, state.vacancy_at, state.capturing, state.shifting]
+        P = P + 0.1 * v
+    return out
+
+
+def test_runs_are_the_same_without_the_sole_marks(monkeypatch):
+    with_marks = _run("dna", 60, 120, {})
+    monkeypatch.setattr(dens, "sole_nearest", lambda order, *_: np.zeros(len(order), bool))
+    without = _run("dna", 60, 120, {})
+    assert all(np.array_equal(a, b, equal_nan=a.dtype.kind == "f") for a, b in zip(with_marks, without))
