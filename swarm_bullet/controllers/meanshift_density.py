@@ -56,7 +56,8 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
         return (np.zeros(0), (np.zeros(0, bool) if with_occupancy else None)) + ((np.zeros(0, bool),) if with_sole else ())
     # work on the entries sorted by (target, distance): within a target's group, the entries before
     # entry a are the robots at most as far from q_k as robot a
-    order, key_s = group_order(tk, td, p.r_s, int(tk.max()) + 1)
+    groups = int(tk.max()) + 1
+    order, key_s = group_order(tk, td, p.r_s, groups)
     ri_s, td_s, tk_s = ri[order], td[order], tk[order]
     index = np.arange(e_count)
     firsts = run_firsts(tk_s)
@@ -97,7 +98,7 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
         if with_occupancy:
             occupied = occupied | (td <= p.delta_1)
     if with_sole:
-        return density, occupied, sole_nearest(order, td_s, firsts, tie_width(int(tk.max()) + 1, p.r_s, e_count), p.r_s)
+        return density, occupied, sole_nearest(order, td_s, firsts, tie_width(groups, p.r_s, e_count), p.r_s)
     return density, occupied
 
 
