@@ -17,7 +17,7 @@ lists from cKDTree; no Python loop runs over robots.
 `sense` (N_i, Q_i) -> `heard_pairs` -> `local_density` (4)-(6) -> `hop_counts` (7) -> `live_pairs`
 (pairs whose weight can be positive; `drop_covered_targets` beside failed robots, meanshift_failures.py)
 -> `roles_and_weights` (7)-(10), (15) with `hop_gradient` (8) and `pair_weights` -> `mean_shift_velocity`
-(14) -> `capture_and_shift`, `follow_shifts`, `keep_shifting` (meanshift_commit.py) ->
+(14) -> `capture_and_shift`, `follow_shifts` (meanshift_capture.py), `keep_shifting` (meanshift_commit.py) ->
 `guidance_velocity` (12)-(13) -> `vacancy_relay`, `vacancy_escape`, `yield_to_capturers`
 (meanshift_vacancy.py), `approach_unheard` (meanshift_radio.py) -> avoidance (16) and the bound
 (17)-(18) (safety.py). The density lives in meanshift_density.py, the sorted pair tables in
