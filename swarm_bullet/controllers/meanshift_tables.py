@@ -7,7 +7,7 @@ each group, with no sort per query.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -36,28 +36,45 @@ def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int) ->
     return packed & low, packed & ~low
 
 
-def run_starts(values: np.ndarray) -> np.ndarray:
-    """For a sorted array, the index of the first element equal to each element."""
-    count = len(values)
-    change = np.empty(count, bool)
-    change[:1] = True
-    np.not_equal(values[1:], values[:-1], out=change[1:])
-    starts = change.nonzero()[0]
-    length = np.empty(len(starts), np.int64)                                # of each run
-    length[:-1] = starts[1:] - starts[:-1]
-    length[-1:] = count - starts[-1:]
-    return np.repeat(starts, length)
+def tie_width(groups: int, r_s: float, count: int) -> float:
+    """A bound (m) on how far out of distance order `group_order` can put two entries of one group: the
+    low bits of the key it overwrites, and the rounding of the key itself (4x the largest key's tie width)."""
+    bits = max(count - 1, 1).bit_length()
+    top = groups * (2.0 * r_s + 1.0)
+    return top * 2.0 ** ((0 if top * 2.0 ** (bits - 52) > 1e-7 else bits) - 50)
+
+
+def run_starts(values: np.ndarray, firsts: np.ndarray | None = None) -> np.ndarray:
+    """For a sorted array, the index of the first element equal to each element (`firsts`: run_firsts(values),
+    if known)."""
+    index = np.arange(len(values))
+    index[~(run_firsts(values) if firsts is None else firsts)] = 0          # a run's first element keeps its index
+    return np.maximum.accumulate(index)                                     # ... which the rest of the run carry
+
+
+def run_firsts(groups: np.ndarray) -> np.ndarray:
+    """For a sorted array, True at the first element of each run of equal elements."""
+    starts = np.empty(len(groups), bool)
+    starts[:1] = True
+    np.not_equal(groups[1:], groups[:-1], out=starts[1:])
+    return starts
 
 
 def first_where(robot: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Index of each robot's first entry with `mask` set, for entries already sorted by robot (and,
     within a robot, by preference: the robot-target table is sorted by distance, so this is the nearest)."""
     idx = mask.nonzero()[0]
-    g = robot[idx]
-    starts = np.empty(len(g), bool)
-    starts[:1] = True
-    np.not_equal(g[1:], g[:-1], out=starts[1:])
-    return idx[starts]
+    return idx[run_firsts(robot[idx])]
+
+
+def unique_index(values: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(values, return_inverse=True) for integers in [0, n), by marking instead of sorting."""
+    seen = np.zeros(n, bool)
+    seen[values] = True
+    unique = seen.nonzero()[0]
+    slot = np.empty(n, np.int64)
+    slot[unique] = np.arange(len(unique))
+    return unique, slot[values]
 
 
 
@@ -68,6 +85,47 @@ class NeighbourPairs(NamedTuple):
     j: np.ndarray
     dist: np.ndarray        # ||p_i - p_j||
     offset: np.ndarray      # p_i - p_j as complex x + iy
+
+
+def heard_value(values: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """What robot j broadcast last cycle (`values[j]`) as robot i hears it, for pairs (i, j) that
+    `meanshift.heard_pairs` returned (a sensed neighbour beyond the radio's range is never read here)."""
+    return values[j]
+
+
+class SensedTargets(NamedTuple):
+    """Every (robot, target) pair within r_s, in no order (meanshift.sense: Q_i before any target_margin),
+    and the target tree it came from."""
+
+    robot: np.ndarray
+    target: np.ndarray
+    dist: np.ndarray        # ||q_k - p_i||, as the target tree's own queries give it
+    r_s: float
+    tree: Any               # cKDTree over Q
+    sole: np.ndarray | None = None  # i is beyond doubt the nearest robot to q_k (meanshift_density.sole_nearest)
+
+
+def nearest_target(sensed: SensedTargets, P: np.ndarray, robots: np.ndarray, n: int, within: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per robot of `robots`, its nearest target if that is within `within` m, as (distance, target index,
+    index of the pair in `sensed`); (inf, -1, -1) if none is. Read from the sensed pairs when `within` <= r_s
+    (they hold every target within r_s, with the distances the tree's nearest-neighbour query returns; exact
+    ties go to the lower target index), else from the tree (pair index -1)."""
+    if within > sensed.r_s:
+        d, k = sensed.tree.query(P[robots])
+        far = d > within
+        return np.where(far, np.inf, d), np.where(far, -1, k), np.full(len(robots), -1)
+    slot = np.full(n, -1)
+    slot[robots] = np.arange(len(robots))
+    sel = ((slot[sensed.robot] >= 0) & (sensed.dist <= within)).nonzero()[0]
+    c, d, k = slot[sensed.robot[sel]], sensed.dist[sel], sensed.target[sel]
+    order = np.lexsort((k, d, c))
+    first = order[run_firsts(c[order])]
+    dist = np.full(len(robots), np.inf)
+    target = np.full(len(robots), -1, np.int64)
+    pair = np.full(len(robots), -1, np.int64)
+    dist[c[first]], target[c[first]], pair[c[first]] = d[first], k[first], sel[first]
+    return dist, target, pair
 
 
 def neighbours_to_targets(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.ndarray,
