@@ -67,6 +67,7 @@ from .bullet_engine import (
     add_island_anchor,
     connect_direct,
     hold_anchors,
+    inertial_frame,
     island_groups,
     make_settings,
     open_display,
@@ -328,33 +329,15 @@ class BulletWorld(ContactSensing):
         self._ghosts = []
         if n:
             first = cids[owner[0]]
-            links = self._link_map(first, int(bodies[0]))
-            try:
-                self._wheel_idx = [links["joint:" + j] for j in self.profile.wheel_joints]
-            except KeyError as exc:
-                raise InputError(f"{self._urdf}: joint {exc} not found") from None
-            self._links = {k: v for k, v in links.items() if not k.startswith("joint:")}
+            self._take_links(first, int(bodies[0]))
             for c, cid in enumerate(cids):
-                mine = np.flatnonzero(owner == c)
-                groups = island_groups(len(mine), self.settings.island_size)
-                made = [add_island_anchor(cid, g) for g in range(int(groups.max(initial=-1)) + 1)]
-                self._anchors[c] = [body for body, _ in made]
-                self._anchor_bits[c] = [bit for _, bit in made]
-                for b, g in zip(bodies[mine].tolist(), groups.tolist()):
-                    self._configure_robot(cid, b, self._anchor_bits[c][g] if g >= 0 else 0)
-            info = p.getDynamicsInfo(int(bodies[0]), -1, physicsClientId=first)
-            self._local_inertial_pos = np.asarray(info[3], dtype=float)
-            lq = np.asarray(info[4], dtype=float)
-            self._local_inertial_inv = np.array([-lq[0], -lq[1], -lq[2], lq[3]])
-            # spawned with the footprint at z = 0: the top of the root's box is the body's top
-            self._body_top = float(p.getAABB(int(bodies[0]), -1, physicsClientId=first)[1][2])
+                self._anchors[c], self._anchor_bits[c] = self._configure_client(
+                    cid, bodies[np.flatnonzero(owner == c)].tolist())
+            self._set_inertial(*inertial_frame(first, int(bodies[0])))
             if k > 1:
                 self._ghosts = [GhostPool(cid, ghost_shape(first, int(bodies[0]), cid)) for cid in cids]
         else:
             self._body_top = 0.0
-        self._local_inertial_rotated = not np.allclose(self._local_inertial_inv, [0, 0, 0, 1],
-                                                       rtol=0.0, atol=1e-15)
-        self._local_inertial_offset = bool(np.any(self._local_inertial_pos != 0.0))
         self._update_members()
         self._steps = 0
         self._frozen = np.zeros(n, dtype=bool)
@@ -366,6 +349,36 @@ class BulletWorld(ContactSensing):
         if self.gui:
             self._frame_camera(pos)
             p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=self.client)
+
+    def _take_links(self, cid: int, body: int) -> None:
+        """The wheel joints' indices and the link map, read off one loaded robot."""
+        links = self._link_map(cid, body)
+        try:
+            self._wheel_idx = [links["joint:" + j] for j in self.profile.wheel_joints]
+        except KeyError as exc:
+            raise InputError(f"{self._urdf}: joint {exc} not found") from None
+        self._links = {k: v for k, v in links.items() if not k.startswith("joint:")}
+
+    def _configure_client(self, cid: int, bodies: list[int]) -> tuple[list[int], list[int]]:
+        """Island anchors for a client's robots ``bodies``, then each robot's dynamics;
+        returns (anchor bodies, their collision bits)."""
+        groups = island_groups(len(bodies), self.settings.island_size)
+        made = [add_island_anchor(cid, g) for g in range(int(groups.max(initial=-1)) + 1)]
+        bits = [bit for _, bit in made]
+        for b, g in zip(bodies, groups.tolist()):
+            self._configure_robot(cid, b, bits[g] if g >= 0 else 0)
+        return [body for body, _ in made], bits
+
+    def _set_inertial(self, local_pos, local_quat, body_top: float) -> None:
+        """The root's inertial frame in the base frame (pybullet reports the COM pose) and the body's top
+        (as `inertial_frame` reads them off one robot)."""
+        self._local_inertial_pos = np.asarray(local_pos, dtype=float)
+        lq = np.asarray(local_quat, dtype=float)
+        self._local_inertial_inv = np.array([-lq[0], -lq[1], -lq[2], lq[3]])
+        self._body_top = float(body_top)
+        self._local_inertial_rotated = not np.allclose(self._local_inertial_inv, [0, 0, 0, 1],
+                                                       rtol=0.0, atol=1e-15)
+        self._local_inertial_offset = bool(np.any(self._local_inertial_pos != 0.0))
 
     def _frame_camera(self, pos: np.ndarray) -> None:
         """GUI: look straight down on the box around ``pos`` (plus a margin), all of it in view."""
@@ -480,12 +493,7 @@ class BulletWorld(ContactSensing):
         of their new region, with their full state; redraw the borders when a client is overfull."""
         if self._grid is None:
             return
-        k = len(self._cids)
-        if max(len(m) for m in self._members) > REBALANCE * self.settings.robots_per_client:
-            self._grid = RegionGrid(self._pos, k)
-            self._rebalances += 1
-        owner = self._grid.owners(self._pos, self._owner, self.settings.handover_margin)
-        moving = np.flatnonzero(owner != self._owner)
+        owner, moving = self._next_owners(len(self._cids))
         if len(moving) == 0:
             return
         for pool in self._ghosts:     # ghosts are placed again by the next period's plan
@@ -507,6 +515,15 @@ class BulletWorld(ContactSensing):
         force = np.zeros(self._n, dtype=bool)
         force[moving] = True
         self._send_wheel_targets(*self._sent, force=force)
+
+    def _next_owners(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Each robot's client after this period's hand-overs (the borders of the k regions are drawn
+        again when a client is overfull), and the robots that change client."""
+        if max(len(m) for m in self._members) > REBALANCE * self.settings.robots_per_client:
+            self._grid = RegionGrid(self._pos, k)
+            self._rebalances += 1
+        owner = self._grid.owners(self._pos, self._owner, self.settings.handover_margin)
+        return owner, np.flatnonzero(owner != self._owner)
 
     def _arrive(self, cid: int, bits: list[int], state: tuple) -> int:
         """Load a handed-over robot in client ``cid`` (anchor bits ``bits``) with its ``state``."""

@@ -251,6 +251,13 @@ def open_display():
         x11.XCloseDisplay(handle)
 
 
+def inertial_frame(cid: int, body: int) -> tuple[tuple, tuple, float]:
+    """(root inertial position, its orientation, top of the root's box) of a robot spawned with its
+    footprint at z = 0 (the top of the root's box is then the body's top)."""
+    info = p.getDynamicsInfo(body, -1, physicsClientId=cid)
+    return info[3], info[4], float(p.getAABB(body, -1, physicsClientId=cid)[1][2])
+
+
 def yaw_quaternions(headings: np.ndarray) -> np.ndarray:
     half = 0.5 * np.asarray(headings, dtype=float)
     q = np.zeros((half.size, 4))

@@ -20,9 +20,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..errors import InputError
 from .bullet_contacts import linked_groups
-from .bullet_engine import add_island_anchor, hold_anchors, island_groups, p, quiet_stdout
+from .bullet_engine import hold_anchors, inertial_frame, p, quiet_stdout
 from .bullet_regions import GhostPool, capture_state, ghost_shape
 
 
@@ -55,12 +54,7 @@ class RegionHost:
             w._setup_engine(w.client)
             with quiet_stdout():
                 self.probe = w._load_robot(w.client, 0.0, 0.0, (0.0, 0.0, 0.0, 1.0))
-            links = w._link_map(w.client, self.probe)
-            try:
-                w._wheel_idx = [links["joint:" + j] for j in w.profile.wheel_joints]
-            except KeyError as exc:
-                raise InputError(f"{w._urdf}: joint {exc} not found") from None
-            w._links = {k: v for k, v in links.items() if not k.startswith("joint:")}
+            w._take_links(w.client, self.probe)
         self.cid = {c: w._cids[1 + t] for t, c in enumerate(clients)}
         self.planes = {c: w._setup_engine(self.cid[c]) for c in clients}
         robots, owner = [int(r) for r in robots], [int(c) for c in owner]
@@ -69,18 +63,12 @@ class RegionHost:
                       zip(owner, np.asarray(xy).tolist(), np.asarray(quats).tolist())]
         self.body, self.where = dict(zip(robots, bodies)), dict(zip(robots, owner))
         for c in clients:
-            mine = [b for b, o in zip(bodies, owner) if o == c]
-            groups = island_groups(len(mine), w.settings.island_size)
-            made = [add_island_anchor(self.cid[c], g) for g in range(int(groups.max(initial=-1)) + 1)]
-            self.anchors[c], self.bits[c] = [b for b, _ in made], [bit for _, bit in made]
-            for b, g in zip(mine, groups.tolist()):
-                w._configure_robot(self.cid[c], b, self.bits[c][g] if g >= 0 else 0)
+            self.anchors[c], self.bits[c] = w._configure_client(
+                self.cid[c], [b for b, o in zip(bodies, owner) if o == c])
         self.pools = {c: GhostPool(self.cid[c], ghost_shape(w.client, self.probe, self.cid[c])) for c in clients}
         info = None
         if 0 in self.body:       # the world reads the inertial frame and body height off robot 0
-            c0, b0 = self.cid[self.where[0]], self.body[0]
-            dyn = p.getDynamicsInfo(b0, -1, physicsClientId=c0)
-            info = (dyn[3], dyn[4], p.getAABB(b0, -1, physicsClientId=c0)[1][2])
+            info = inertial_frame(self.cid[self.where[0]], self.body[0])
         return {"bodies": bodies, "info": info, "state": self.read()}
 
     def read(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

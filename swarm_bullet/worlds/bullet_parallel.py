@@ -33,7 +33,7 @@ from .base import Contact
 from .bullet import BulletWorld
 from .bullet_contacts import ghost_needs, prefer_global
 from .bullet_engine import p, yaw_quaternions
-from .bullet_regions import REBALANCE, RegionGrid, client_count
+from .bullet_regions import RegionGrid, client_count
 
 
 class WorkerPool:
@@ -166,14 +166,7 @@ class ParallelBulletWorld(BulletWorld):
         self._bodies = np.empty(n, dtype=int)
         for robots, reply in zip(mine, replies):
             self._bodies[robots] = reply["bodies"]
-        info = next(r["info"] for r in replies if r["info"] is not None)
-        self._local_inertial_pos = np.asarray(info[0], dtype=float)
-        lq = np.asarray(info[1], dtype=float)
-        self._local_inertial_inv = np.array([-lq[0], -lq[1], -lq[2], lq[3]])
-        self._body_top = float(info[2])
-        self._local_inertial_rotated = not np.allclose(self._local_inertial_inv, [0, 0, 0, 1],
-                                                       rtol=0.0, atol=1e-15)
-        self._local_inertial_offset = bool(np.any(self._local_inertial_pos != 0.0))
+        self._set_inertial(*next(r["info"] for r in replies if r["info"] is not None))
         self._members = [np.flatnonzero(owner == c) for c in range(k)]
         self._frozen = np.zeros(n, dtype=bool)
         self._last_v, self._last_omega = np.zeros(n), np.zeros(n)
@@ -209,11 +202,7 @@ class ParallelBulletWorld(BulletWorld):
         leaving robots; the arrivals go with the period's job. (arrivals per worker, moved robots)."""
         count = self._pool.count
         none = ([[] for _ in range(count)], np.zeros(0, dtype=int))
-        if max(len(m) for m in self._members) > REBALANCE * self.settings.robots_per_client:
-            self._grid = RegionGrid(self._pos, self._k)
-            self._rebalances += 1
-        owner = self._grid.owners(self._pos, self._owner, self.settings.handover_margin)
-        moving = np.flatnonzero(owner != self._owner)
+        owner, moving = self._next_owners(self._k)
         if len(moving) == 0:
             return none
         old_w = self._worker_of[self._owner[moving]]
