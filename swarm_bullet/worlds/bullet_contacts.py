@@ -78,6 +78,21 @@ def linked_groups(clients: list[int], links: list[tuple[int, int]]) -> list[list
     return list(groups.values())
 
 
+def touching_robots(points, plane: int, tol: float, robot_of) -> list[tuple[int, int]]:
+    """(i, j) with i < j for each of pybullet's contact ``points`` of one client that joins two different
+    robots (or a robot and another robot's ghost) within ``tol``; ``robot_of(body)``: the robot a body
+    stands for, -1 for none. Nearly all points are wheels and casters on the ``plane``: they go first."""
+    out = []
+    for pt in points:
+        a, b = pt[1], pt[2]
+        if a == plane or b == plane or pt[8] > tol or a == b:
+            continue
+        i, j = robot_of(a), robot_of(b)
+        if i >= 0 and j >= 0 and i != j:
+            out.append((i, j) if i < j else (j, i))
+    return out
+
+
 class ContactSensing:
     """The physics loop with contact polling; expects the attributes BulletWorld sets up."""
 
@@ -288,21 +303,11 @@ class ContactSensing:
             pts = p.getContactPoints(physicsClientId=cid)
             if not pts:
                 continue
-            plane = self._planes[c]
-            index_of = self._index_of[c]
-            top = len(index_of)
-            ghost_of = self._ghosts[c].robot if self._ghosts else {}
-            # nearly all points are wheels and casters on the ground: drop them first
-            for pt in [pt for pt in pts if pt[2] != plane and pt[1] != plane and pt[8] <= tol]:
-                a, b = pt[1], pt[2]
-                if a == b:
-                    continue
-                i = int(index_of[a]) if a < top else -1
-                j = int(index_of[b]) if b < top else -1
-                i = ghost_of.get(a, -1) if i < 0 else i
-                j = ghost_of.get(b, -1) if j < 0 else j
-                if i < 0 or j < 0 or i == j:
-                    continue
-                key = (i, j) if i < j else (j, i)
+            def robot_of(body: int, index_of=self._index_of[c], ghost_of=self._ghosts[c].robot if self._ghosts else {}
+                         ) -> int:
+                i = int(index_of[body]) if body < len(index_of) else -1
+                return ghost_of.get(body, -1) if i < 0 else i
+
+            for key in touching_robots(pts, self._planes[c], tol, robot_of):
                 if seen.get(key, step) >= step:      # the first step it was seen at
                     seen[key] = step

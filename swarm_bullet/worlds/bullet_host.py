@@ -20,7 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .bullet_contacts import linked_groups
+from .bullet_contacts import linked_groups, touching_robots
 from .bullet_engine import hold_anchors, inertial_frame, p, quiet_stdout
 from .bullet_regions import GhostPool, capture_state, ghost_shape
 
@@ -207,22 +207,16 @@ class RegionHost:
         """One global contact query per client (of ``only``, if given), as
         `ContactSensing._poll_contacts`: (i, j, step)."""
         tol = self.w.settings.contact_tolerance
-        robot_of = {}
-        for r, b in self.body.items():
-            robot_of[(self.where[r], b)] = r
+        robot_at = {(self.where[r], b): r for r, b in self.body.items()}
         out = []
         for c, cid in self.cid.items():
             if only is not None and c not in only:
                 continue
-            plane, ghost_of = self.planes[c], self.pools[c].robot
-            for pt in p.getContactPoints(physicsClientId=cid):
-                a, b = pt[1], pt[2]
-                if a == plane or b == plane or pt[8] > tol or a == b:
-                    continue
-                i = robot_of.get((c, a), ghost_of.get(a, -1))
-                j = robot_of.get((c, b), ghost_of.get(b, -1))
-                if i >= 0 and j >= 0 and i != j:
-                    out.append((min(i, j), max(i, j), step))
+            def robot_of(body: int, c: int = c, ghost_of: dict = self.pools[c].robot) -> int:
+                return robot_at.get((c, body), ghost_of.get(body, -1))
+
+            out += [(i, j, step) for i, j in touching_robots(p.getContactPoints(physicsClientId=cid),
+                                                             self.planes[c], tol, robot_of)]
         return out
 
     def op_cross(self, items) -> list[tuple[int, int]]:
