@@ -78,6 +78,27 @@ def linked_groups(clients: list[int], links: list[tuple[int, int]]) -> list[list
     return list(groups.values())
 
 
+def poll_pairs(active: list[tuple], tol: float) -> tuple[list[tuple[int, int]], list[tuple]]:
+    """One physics step's pair queries: of the ``active`` pairs (i, j, body of i, body of j or of its
+    ghost, client), the (i, j) whose bodies touch within ``tol``, and the pairs still to poll."""
+    get = p.getContactPoints
+    hits, keep = [], []
+    for pair in active:
+        if any(pt[8] <= tol for pt in get(pair[2], pair[3], physicsClientId=pair[4])):
+            hits.append((pair[0], pair[1]))
+        else:
+            keep.append(pair)
+    return hits, keep
+
+
+def ghost_touches(pool, body: int, robot: int, pos, orn, tol: float) -> bool:
+    """Whether ``body`` touches (within ``tol``) the ghost of ``robot`` from ``pool`` placed at (pos, orn):
+    the exact check across clients, nothing stepped."""
+    ghost = pool.take(robot)
+    p.resetBasePositionAndOrientation(ghost, pos, orn, physicsClientId=pool.cid)
+    return bool(p.getClosestPoints(body, ghost, tol, physicsClientId=pool.cid))
+
+
 def touching_robots(points, plane: int, tol: float, robot_of) -> list[tuple[int, int]]:
     """(i, j) with i < j for each of pybullet's contact ``points`` of one client that joins two different
     robots (or a robot and another robot's ghost) within ``tol``; ``robot_of(body)``: the robot a body
@@ -217,7 +238,6 @@ class ContactSensing:
         """The period's physics steps of the clients ``group``, with their ghosts and pair queries
         (``pairs``: (first step, pair), sorted by first step)."""
         step_sim = p.stepSimulation
-        get = p.getContactPoints
         tol = self.settings.contact_tolerance
         active: list[tuple[int, int, int, int, int]] = []
         placed: list[tuple] = []
@@ -241,15 +261,9 @@ class ContactSensing:
                 active.append(pairs[nxt][1])
                 nxt += 1
             if active:
-                keep = []
-                for pair in active:
-                    for pt in get(pair[2], pair[3], physicsClientId=pair[4]):
-                        if pt[8] <= tol:
-                            seen[(pair[0], pair[1])] = step0 + k
-                            break
-                    else:
-                        keep.append(pair)
-                active = keep
+                hits, active = poll_pairs(active, tol)
+                for key in hits:
+                    seen[key] = step0 + k
 
     def _lean(self) -> np.ndarray:
         """How far each body's top edge leans out beyond r_body: body_top sin(tilt)."""
@@ -286,11 +300,8 @@ class ContactSensing:
         for i, j in ij[own[ij[:, 0]] != own[ij[:, 1]]].tolist():
             if (i, j) in seen:
                 continue
-            pool = self._ghosts[own[i]]
-            ghost = pool.take(j)
-            p.resetBasePositionAndOrientation(ghost, self._com_pos[j].tolist(), self._com_quat[j].tolist(),
-                                              physicsClientId=pool.cid)
-            if p.getClosestPoints(int(self._bodies[i]), ghost, tol, physicsClientId=pool.cid):
+            if ghost_touches(self._ghosts[own[i]], int(self._bodies[i]), j, self._com_pos[j].tolist(),
+                             self._com_quat[j].tolist(), tol):
                 seen[(i, j)] = step
 
     def _poll_contacts(self, seen: dict[tuple[int, int], int], step: int, only: list[int] | None = None) -> None:

@@ -20,7 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .bullet_contacts import linked_groups, touching_robots
+from .bullet_contacts import ghost_touches, linked_groups, poll_pairs, touching_robots
 from .bullet_engine import hold_anchors, inertial_frame, p, quiet_stdout
 from .bullet_regions import GhostPool, capture_state, ghost_shape
 
@@ -127,7 +127,7 @@ class RegionHost:
         for i, j, s0 in job["pairs"]:
             c = self.where[i]
             other = self.body[j] if self.where.get(j) == c else self.pools[c].of[j]
-            pairs.append((s0, i, j, self.body[i], other, self.cid[c]))
+            pairs.append((s0, (i, j, self.body[i], other, self.cid[c])))
         hits = self._steps(job, ghosts, pairs, exchange)
         return {"hits": hits, "arrived": arrived, "state": self.read()}
 
@@ -165,11 +165,11 @@ class RegionHost:
         """Physics steps of the clients ``group`` (world client indices) with their ghosts and pair
         queries; with ``exchange``, the poses other workers need are sent after every step but the last."""
         substeps, step0, tol = job["substeps"], job["step0"], job["tol"]
-        step_sim, get = p.stepSimulation, p.getContactPoints
+        step_sim = p.stepSimulation
         members = set(group)
         cids = [self.cid[c] for c in group]
         ghosts = [g for g in ghosts if g[1] in members]
-        pairs = [q for q in pairs if self.where[q[1]] in members]
+        pairs = [q for q in pairs if self.where[q[1][0]] in members]
         hits: list[tuple[int, int, int]] = []
         placed, active, imports = [], [], {}
         nxt_ghost = nxt = 0
@@ -185,17 +185,10 @@ class RegionHost:
                 hits += self.op_poll(step0 + k, group)
             elif job["polled"]:
                 while nxt < len(pairs) and pairs[nxt][0] <= k:
-                    active.append(pairs[nxt])
+                    active.append(pairs[nxt][1])
                     nxt += 1
-                keep = []
-                for pair in active:
-                    for pt in get(pair[3], pair[4], physicsClientId=pair[5]):
-                        if pt[8] <= tol:
-                            hits.append((pair[1], pair[2], step0 + k))
-                            break
-                    else:
-                        keep.append(pair)
-                active = keep
+                found, active = poll_pairs(active, tol)
+                hits += [(i, j, step0 + k) for i, j in found]
             if exchange is not None and k < substeps - 1:
                 out = {r: p.getBasePositionAndOrientation(self.body[r], physicsClientId=self.cid[self.where[r]])
                        for r, s0 in job["exports"] if s0 <= k + 1}
@@ -225,10 +218,7 @@ class RegionHost:
         tol = self.w.settings.contact_tolerance
         out = []
         for i, j, pos, orn in items:
-            pool = self.pools[self.where[i]]
-            ghost = pool.take(j)
-            p.resetBasePositionAndOrientation(ghost, pos, orn, physicsClientId=pool.cid)
-            if p.getClosestPoints(self.body[i], ghost, tol, physicsClientId=pool.cid):
+            if ghost_touches(self.pools[self.where[i]], self.body[i], j, pos, orn, tol):
                 out.append((i, j))
         return out
 
