@@ -5,6 +5,8 @@
     python benchmarks/faults.py --demo-only            # only R -> A -> L in the bullet world
     python benchmarks/faults.py --quick                # star, n = 20, one seed; one demo stage
     python benchmarks/faults.py --failures --shapes star,dna --seeds 40   # scenarios/faults_failures.toml
+    python benchmarks/faults.py --conditions "latency 0.3 s" --late-fields hop_count --seeds 6 --no-demo
+                                                       # latency on the hop counts only (a diagnostic)
 
 Conditions (the stated values): latency 0.3 s; clock jitter 0.2; radio range 1.5 m (r_s is 1.7 m);
 bursty loss (20 % loss, mean burst 5 cycles); a 3 cm localisation bias; 5 robots rebooting at t = 12 s;
@@ -58,10 +60,13 @@ EXPERIMENT = {"latency": 0.1, "localisation_noise": 0.005, "clock_jitter": 0.2}
 
 
 def _trial(job):
-    shape, condition, world, n, seed, timeout, overrides = job
+    shape, condition, world, n, seed, timeout, overrides, late_fields = job
     from swarm_bullet.faults import parse_faults
+    from swarm_bullet.faults_injector import FaultInjector
     from swarm_bullet.runner import run_scenario
     from swarm_bullet.scenario import load_scenario
+
+    FaultInjector.late_fields = late_fields          # --late-fields (None: every broadcast field is late)
 
     sc = load_scenario("fig5_star.toml", seed=seed)
     faults = parse_faults(CONDITIONS[condition], n, "benchmarks/faults.py")
@@ -125,7 +130,8 @@ def _failure_trial(job):
 def _failures(args, params) -> list[dict]:
     """--failures: the faults_failures scenario per shape and seed; prints and returns one row per shape."""
     shapes = args.shapes.split(",")
-    jobs = [(s, seed, args.timeout, params) for s in shapes for seed in range(args.seeds)]
+    jobs = [(s, seed, args.timeout, params) for s in shapes
+            for seed in range(args.first_seed, args.first_seed + args.seeds)]
     results = map_jobs(_failure_trial, jobs, args.workers)
     rows = []
     print(f"{'shape':<14}{'conv':>7}{'med M2':>9}{'max M2':>9}  not converged (seed: working robots off target, held parts)")
@@ -163,6 +169,19 @@ def _table(results, shapes, conditions) -> list[dict]:
     return cells
 
 
+def _late_fields(text: str | None) -> frozenset | None:
+    """--late-fields as a set of the law's broadcast fields (None: every field is late)."""
+    if text is None:
+        return None
+    from swarm_bullet.controllers.meanshift import SPEC
+
+    names = frozenset(x.strip() for x in text.split(",") if x.strip())
+    unknown = sorted(names - set(SPEC.broadcast_fields))
+    if unknown:
+        raise SystemExit(f"unknown broadcast field(s) {unknown}; known: {list(SPEC.broadcast_fields)}")
+    return names
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--shapes", default=",".join(SHAPES))
@@ -170,6 +189,10 @@ def main(argv=None) -> int:
     ap.add_argument("--world", default="kinematic")
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--first-seed", type=int, default=0, help="seeds first-seed .. first-seed + seeds - 1")
+    ap.add_argument("--late-fields", default=None, help="comma-separated broadcast fields of the law "
+                    "(meanshift.SPEC.broadcast_fields): with latency only these arrive late, the others on time "
+                    "(a diagnostic: which broadcasts the latency costs time through)")
     ap.add_argument("--timeout", type=float, default=200.0)
     ap.add_argument("--demo-seeds", type=int, default=10)
     ap.add_argument("--demo-only", action="store_true")
@@ -200,11 +223,12 @@ def main(argv=None) -> int:
     if "fault-free" not in conditions:
         conditions = ["fault-free"] + conditions
     params = json.loads(args.params)
+    late = _late_fields(args.late_fields)
     t0 = time.perf_counter()
     cells, demo = [], []
     if not args.demo_only:
-        jobs = [(s, c, args.world, args.n, seed, args.timeout, params) for s in shapes
-                for c in conditions for seed in range(args.seeds)]
+        jobs = [(s, c, args.world, args.n, seed, args.timeout, params, late) for s in shapes
+                for c in conditions for seed in range(args.first_seed, args.first_seed + args.seeds)]
         cells = _table(map_jobs(_trial, jobs, args.workers), shapes, conditions)
     if not args.no_demo:
         demo = map_jobs(_demo, [(seed, demo_stages) for seed in range(args.demo_seeds)], args.workers)
@@ -220,6 +244,7 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - t0
     print(f"wall time {wall:.1f} s with {args.workers} worker(s)")
     print(json.dumps({"benchmark": "faults", "world": args.world, "n": args.n, "seeds": args.seeds,
+                      "first_seed": args.first_seed, "late_fields": None if late is None else sorted(late),
                       "timeout_s": args.timeout, "wall_s": round(wall, 1), "params": params,
                       "localisation_rule": LOCALISATION_RULE, "cells": cells,
                       "demo_world": "bullet", "demo_faults": EXPERIMENT, "demo": demo}))

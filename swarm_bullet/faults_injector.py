@@ -100,6 +100,11 @@ class ControlClock:
 class FaultInjector:
     """The scenario's faults for one run; see the module docstring."""
 
+    #: a diagnostic, not a fault: with latency, only these broadcast fields arrive late (the others on
+    #: time); None (always, in a scenario): every one. benchmarks/faults.py --late-fields sets it to find
+    #: which broadcasts the latency costs time through
+    late_fields: frozenset | None = None
+
     def __init__(self, faults: Faults, n: int, seed: int, dt: float, spec, src: str, controller: str) -> None:
         self.faults = faults
         self.spec = spec
@@ -202,8 +207,12 @@ class FaultInjector:
 
     def heard(self, state):
         """The state the controller acts on: with latency, its broadcast fields as delivered
-        `delay_steps` world steps ago (the oldest kept until then). Call once per world step."""
+        `delay_steps` world steps ago (the oldest kept until then), or only those of `late_fields`
+        when that is set. Call once per world step."""
         if self.delay_steps == 0:
             return state
         self._history.append({name: getattr(state, name) for name in self.spec.broadcast_fields})
-        return replace(state, **self._history[0])
+        late = self._history[0]
+        if self.late_fields is not None:
+            late = {name: value for name, value in late.items() if name in self.late_fields}
+        return replace(state, **late)

@@ -161,6 +161,21 @@ def test_latency_delivers_broadcasts_whole_periods_late():
     assert int(_injector("").heard(_meanshift_state(20, 5)).hop_count[0]) == 5
 
 
+def test_late_fields_delay_only_the_named_broadcasts(monkeypatch):
+    """The diagnostic of benchmarks/faults.py --late-fields: with latency, the named broadcast fields are
+    heard late and every other one on time."""
+    from swarm_bullet.faults_injector import FaultInjector
+
+    monkeypatch.setattr(FaultInjector, "late_fields", frozenset({"hop_count"}))
+    inj = _injector("latency = 0.25")
+    heard = []
+    for k in range(6):
+        state = replace(_meanshift_state(20, k), vacancy_hop=np.full(20, 10 + k, dtype=np.int64))
+        got = inj.heard(state)
+        heard.append((int(got.hop_count[0]), int(got.vacancy_hop[0])))
+    assert heard == [(0, 10), (0, 11), (0, 12), (0, 13), (1, 14), (2, 15)]
+
+
 def test_localisation_bias_is_a_constant_offset_of_the_given_length_per_robot():
     inj = _injector("localisation_bias = 0.03")
     p = np.zeros((20, 2))
