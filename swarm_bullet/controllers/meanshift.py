@@ -462,8 +462,9 @@ def guidance_velocity(P: np.ndarray, Q: np.ndarray, outside: np.ndarray, target_
     """Eqs. (12)-(13): a robot that sees no target (`outside`) heads for the nearest one of Q at kappa_a."""
     guidance = np.zeros((len(P), 2))
     if outside.any():
-        _, nearest = target_tree.query(P[outside])
-        to_target = Q[nearest] - P[outside]
+        P_out = P[outside]
+        _, nearest = target_tree.query(P_out)
+        to_target = Q[nearest] - P_out
         guidance[outside] = p.kappa_a * to_target / np.maximum(np.hypot(to_target[:, 0], to_target[:, 1]), 1e-12)[:, None]
     return guidance
 
@@ -528,9 +529,10 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
             waiting = has_targets & ~positive & ~np.isfinite(reports.at_z.real)
             escape += approach_unheard(P, Q, waiting, nb, sensed.comm_range, state.target_tree, p.earshot_speed)
     escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
-    if p.escape_yields and escaping.any():
-        escape = yield_to_capturers(escape, escaping, heard, state.capturing, n, p)
-    guidance[escaping] = 0.0                                                # the report replaces (13)
+    if escaping.any():
+        if p.escape_yields:
+            escape = yield_to_capturers(escape, escaping, heard, state.capturing, n, p)
+        guidance[escaping] = 0.0                                            # the report replaces (13)
 
     # collision avoidance (16) over j in N_i with d_ij <= r_avoid (never i itself), then the bound
     avoidance = avoidance_velocity(P, nb.i, nb.j, nb.dist, p.r_avoid, p.kappa_c, avoided_pairs(nb, capturing, active, p, failed),
@@ -539,7 +541,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     v = bound_velocity(v, P, nb.i, nb.j, nb.dist, sensed.dt, p.r_body, p.v_max, rule=p.speed_bound,
                        margin=p.bound_margin, clearance=p.body_clearance, offsets=nb.offset,
                        slide_below=p.slide_below)                            # (17)-(18)
-    v[~active] = 0.0
+    if sensed.active is not None:
+        v[~active] = 0.0                                                    # failed robots do not move
     return v, MeanShiftState(hop_count=h_new, vacancy_hop=reports.hop, vacancy_at=reports.at,
                              vacancy_stamp=reports.stamp, escaping=escaping, capturing=capturing, shifting=shifting,
                              target_tree=state.target_tree, spacing=state.spacing,

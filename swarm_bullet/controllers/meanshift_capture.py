@@ -63,20 +63,22 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
                 win[check] = nearest_holder(nb, P, Q, ri[first[check]], live.target[first[check]], td[first[check]], n,
                                             clear)
                 first = first[win]
-        mean_shift[ri[first]] = gain_of(gain, ri[first]) * oz[first].view(float).reshape(-1, 2)
-        capturing[ri[first]] = True
+        robots = ri[first]
+        mean_shift[robots] = gain_of(gain, robots) * oz[first].view(float).reshape(-1, 2)
+        capturing[robots] = True
         if goal is not None:
-            goal[ri[first]] = live.target[first]
+            goal[robots] = live.target[first]
     if p.shift_angle > 0 and p.variant == "improved":
         shifter = capturing & (h_prev < n) & (gnorm > 0)                   # per robot
         cand = (w > 0) & (td > p.delta_1) & shifter[ri] & (cos >= np.cos(np.radians(p.shift_angle)))
         if cand.any():
             first = first_where(ri, cand)
-            mean_shift[ri[first]] = gain_of(gain, ri[first]) * oz[first].view(float).reshape(-1, 2)
-            capturing[ri[first]] = False
-            shifting[ri[first]] = True
+            robots = ri[first]
+            mean_shift[robots] = gain_of(gain, robots) * oz[first].view(float).reshape(-1, 2)
+            capturing[robots] = False
+            shifting[robots] = True
             if goal is not None:
-                goal[ri[first]] = live.target[first]
+                goal[robots] = live.target[first]
     return capturing, shifting
 
 
@@ -162,8 +164,9 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
         return
     ok = ok[np.lexsort((d[ok], i[ok]))]                                     # per robot, the nearest such target
     first = ok[run_firsts(i[ok])]
-    mean_shift[i[first]] = gain_of(gain, i[first]) * o[first].view(float).reshape(-1, 2)
-    capturing[i[first]] = False
-    shifting[i[first]] = True
+    robots = i[first]
+    mean_shift[robots] = gain_of(gain, robots) * o[first].view(float).reshape(-1, 2)
+    capturing[robots] = False
+    shifting[robots] = True
     if goal is not None:
-        goal[i[first]] = k[first]
+        goal[robots] = k[first]

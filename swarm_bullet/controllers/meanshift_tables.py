@@ -48,8 +48,8 @@ def run_starts(values: np.ndarray, firsts: np.ndarray | None = None) -> np.ndarr
     """For a sorted array, the index of the first element equal to each element (`firsts`: run_firsts(values),
     if known)."""
     index = np.arange(len(values))
-    index[~(run_firsts(values) if firsts is None else firsts)] = 0          # a run's first element keeps its index
-    return np.maximum.accumulate(index)                                     # ... which the rest of the run carry
+    index *= run_firsts(values) if firsts is None else firsts               # a run's first element keeps its index
+    return np.maximum.accumulate(index, out=index)                          # ... which the rest of the run carry
 
 
 def run_firsts(groups: np.ndarray) -> np.ndarray:

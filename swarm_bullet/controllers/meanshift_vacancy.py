@@ -76,18 +76,18 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
     free = (w > 0) & (live.dist > p.delta_1)
     first = first_where(live.robot, free)                                   # nearest free target first
     seer = live.robot[first]                                                # the robots that see a vacancy
-    hop_prev, at_prev, stamp_prev = state.vacancy_hop, state.vacancy_at, state.vacancy_stamp
+    hop_prev, at_prev, stamp_prev = state.vacancy_hop, as_complex(state.vacancy_at), state.vacancy_stamp
     if own is not None:
         # the robot is its own candidate through index n + i, its memory, after the n broadcasts: the candidate
         # order (by index) counts it as i (freshest_relay), so ties resolve as with the broadcasts
         hop_prev = np.concatenate((hop_prev, own.hop))
         stamp_prev = np.concatenate((stamp_prev, own.stamp))
-        at_prev = np.concatenate((at_prev, own.at))
+        at_prev = np.concatenate((at_prev, own.at_z))
     ci, cj = relay_candidates(heard, n, p.vacancy_memory, own is not None)
     if p.vacancy_skip_seen:
         # a report of a vacancy inside i's own range is one i sees taken (else i would see it free and report
         # it itself): not a candidate, so i adopts the next freshest instead of chasing it
-        to = as_complex(at_prev)[cj] - as_complex(P)[ci]
+        to = at_prev[cj] - as_complex(P)[ci]
         keep = ~(to.real * to.real + to.imag * to.imag <= (p.r_s - p.target_margin) ** 2)   # nan: kept
         ci, cj = ci[keep], cj[keep]
     # the candidate with the smallest broadcast vacancy hop count, ties to the lowest index ("hop"),
@@ -97,11 +97,12 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
     has_relay = relay >= 0
     r = np.maximum(relay, 0)                                                # the relay j (0: none, masked below)
     relay_hop = np.where(has_relay, hop_prev[r], n)
-    at_r = as_complex(at_prev)[r]                                           # its report, x + iy
+    at_r = at_prev[r]                                                       # its report, x + iy
+    stamp_r = stamp_prev[r]
     at_x, at_y = at_r.real, at_r.imag
     valid = has_relay & (relay_hop < n) & np.isfinite(at_x)
     if p.vacancy_relay == "stamped":
-        valid &= stamp_prev[r] >= t_now - p.vacancy_ttl - 1e-9
+        valid &= stamp_r >= t_now - p.vacancy_ttl - 1e-9
         if p.vacancy_drop_in_range:
             # a robot that sees no free target discards a report of a vacancy within its own range Q_i
             seen = np.hypot(at_x - P[:, 0], at_y - P[:, 1]) <= p.r_s - p.target_margin  # nan: False
@@ -110,7 +111,7 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
     hop[seer] = 0
     at_z = np.where(valid, at_r, complex(np.nan, np.nan))
     at_z[seer] = as_complex(Q)[live.target[first]]
-    stamp = np.where(valid, stamp_prev[r], -np.inf)
+    stamp = np.where(valid, stamp_r, -np.inf)
     stamp[seer] = t_now
     return VacancyReports(hop, at_z.view(float).reshape(n, 2), stamp, at_z)
 

@@ -36,22 +36,25 @@ class KinematicWorld:
         self._theta = np.zeros(0)
         self._t = 0.0
         self._frozen = np.zeros(0, bool)
+        self._any_frozen = False                                            # self._frozen.any(), kept by freeze
 
     def reset(self, positions: np.ndarray, headings: np.ndarray | None = None) -> None:
         self._p = np.array(positions, dtype=float, copy=True)
         self._theta = np.zeros(len(self._p)) if headings is None else np.array(headings, dtype=float, copy=True)
         self._t = 0.0
         self._frozen = np.zeros(len(self._p), bool)
+        self._any_frozen = False
 
     def step(self, velocities: np.ndarray) -> None:
         v = np.asarray(velocities, dtype=float)
         if self.actuator_noise > 0:
             v = v * (1.0 + self._rng.normal(0.0, self.actuator_noise, v.shape))
-        if self._frozen.any():
+        if self._any_frozen:
             v = np.where(self._frozen[:, None], 0.0, v)
         self._p = self._p + v * self.dt                                     # eq. (1), zero-order hold
         moving = np.einsum("ij,ij->i", v, v) > 1e-12
-        self._theta[moving] = np.arctan2(v[moving, 1], v[moving, 0])
+        v_moving = v[moving]
+        self._theta[moving] = np.arctan2(v_moving[:, 1], v_moving[:, 0])
         self._t += self.dt
 
     @property
@@ -72,6 +75,7 @@ class KinematicWorld:
     def freeze(self, mask: np.ndarray) -> None:
         """Robots where mask is true ignore their commands from now on."""
         self._frozen = self._frozen | np.asarray(mask, dtype=bool).reshape(-1)
+        self._any_frozen = bool(self._frozen.any())
 
     def close(self) -> None:
         pass
