@@ -26,6 +26,7 @@ import numpy as np
 
 from .base import Contact
 from .bullet_engine import p
+from .bullet_schedule import SourcePoses, step_schedule
 
 
 def ghost_needs(i: np.ndarray, j: np.ndarray, first: np.ndarray, own: np.ndarray, k: int) -> list[dict[int, int]]:
@@ -177,28 +178,15 @@ class ContactSensing:
             pairs.append((a, c, x, y if ca == cc else of[ca][c], cids[ca]))
         return pairs, first, ghosts
 
-    def _place_ghosts(self, ghosts: list[tuple], step: int) -> None:
-        """Put each ghost where its robot is now (before a physics step)."""
-        reset = p.resetBasePositionAndOrientation
-        if step == 0:      # the poses read at the end of the last period
-            com, q = self._com_pos, self._com_quat
-            for _, _, _, cid, ghost, r in ghosts:
-                reset(ghost, com[r].tolist(), q[r].tolist(), physicsClientId=cid)
-            return
-        get = p.getBasePositionAndOrientation
-        for _, src, body, cid, ghost, _ in ghosts:
-            pos, orn = get(body, physicsClientId=src)
-            reset(ghost, pos, orn, physicsClientId=cid)
-
     def _run_physics(self) -> None:
         """Run one control period of physics steps, sensing contacts, then read the poses.
 
-        The clients are stepped group by group (`linked_groups`): a client whose robots have no
-        ghost elsewhere and that holds no ghost runs its whole period in a row, and clients linked
-        by ghosts run it step by step together. Each client gets the same calls in the same order
-        either way; the order only keeps one client's data in the CPU caches for its period
-        (stepping 12 clients of 84 robots round-robin cost 21 us per robot and step, each
-        client's period in a row 15 us; docs/physics.md)."""
+        The clients take their steps in the order of `bullet_schedule.step_schedule`: each as many
+        in a row as its ghosts allow (a ghost needs its robot's pose after the step before). Each
+        client gets the same calls in the same order whatever the order across clients; it only
+        keeps one client's data in the CPU caches for longer (stepping 12 clients of 84 robots
+        round-robin cost 21 us per robot and step, each client's period in a row 15 us;
+        docs/physics.md)."""
         cids = self._cids
         seen: dict[tuple[int, int], int] = {}
         mode = self.settings.contact_polling
@@ -215,12 +203,7 @@ class ContactSensing:
             pairs = []
         polled = mode != "control" and not use_global_each_step
         step0 = self._steps + 1
-        first_list = first.tolist()
-        for group in linked_groups(cids, [(g[1], g[3]) for g in ghosts]):
-            members = set(group)
-            self._step_group(group, [g for g in ghosts if g[3] in members],
-                             [(s0, q) for s0, q in zip(first_list, pairs) if q[4] in members],
-                             seen, step0, use_global_each_step, polled)
+        self._step_clients(ghosts, list(zip(first.tolist(), pairs)), seen, step0, use_global_each_step, polled)
         start = self._pos
         self._read_poses()
         if mode == "control" or (polled and self._outside_candidate_bounds(start)):
@@ -233,37 +216,53 @@ class ContactSensing:
         h = 1.0 / self.physics_hz
         self._contacts = [Contact(t=s * h, i=i, j=j) for (i, j), s in sorted(seen.items())]
 
-    def _step_group(self, group: list[int], ghosts: list[tuple], pairs: list[tuple], seen: dict,
-                    step0: int, use_global: bool, polled: bool) -> None:
-        """The period's physics steps of the clients ``group``, with their ghosts and pair queries
-        (``pairs``: (first step, pair), sorted by first step)."""
-        step_sim = p.stepSimulation
+    def _step_clients(self, ghosts: list[tuple], pairs: list[tuple], seen: dict, step0: int,
+                      use_global: bool, polled: bool) -> None:
+        """The period's physics steps of every client in `step_schedule` order, with their ghosts
+        and pair queries (``pairs``: (first step, pair), sorted by first step; a pair is queried
+        in its client, pair[4]). Before step k a ghost stands where its robot was after its own
+        client's step k - 1 (`SourcePoses`), or at the last period's pose for k = 0."""
+        step_sim, reset = p.stepSimulation, p.resetBasePositionAndOrientation
+        get = p.getBasePositionAndOrientation
         tol = self.settings.contact_tolerance
-        active: list[tuple[int, int, int, int, int]] = []
-        placed: list[tuple] = []
-        nxt = nxt_ghost = 0
-        for k in range(self.substeps):
-            while nxt_ghost < len(ghosts) and ghosts[nxt_ghost][0] <= k:
-                placed.append(ghosts[nxt_ghost])
-                nxt_ghost += 1
-            if placed:
-                self._place_ghosts(placed, k)
-            for cid in group:
-                step_sim(physicsClientId=cid)
+        cids = self._cids
+        mine_ghosts: dict[int, list[tuple]] = {c: [] for c in cids}    # each sorted by first step
+        mine_pairs: dict[int, list[tuple]] = {c: [] for c in cids}
+        for g in ghosts:
+            mine_ghosts[g[3]].append(g)
+        for q in pairs:
+            mine_pairs[q[1][4]].append(q)
+        active: dict[int, list[tuple]] = {c: [] for c in cids}
+        placed: dict[int, list[tuple]] = {c: [] for c in cids}
+        nxt = dict.fromkeys(cids, 0)
+        nxt_ghost = dict.fromkeys(cids, 0)
+        sources = SourcePoses(ghosts, self.substeps)
+        com, quat = self._com_pos, self._com_quat
+        for cid, k in step_schedule(cids, [(g[3], g[1], g[0]) for g in ghosts], self.substeps):
+            todo, here = mine_ghosts[cid], placed[cid]
+            while nxt_ghost[cid] < len(todo) and todo[nxt_ghost[cid]][0] <= k:
+                here.append(todo[nxt_ghost[cid]])
+                nxt_ghost[cid] += 1
+            for _, src, body, _, ghost, r in here:
+                if k == 0:      # the poses read at the end of the last period
+                    reset(ghost, com[r].tolist(), quat[r].tolist(), physicsClientId=cid)
+                else:
+                    reset(ghost, *sources.pose(src, body, k), physicsClientId=cid)
+            step_sim(physicsClientId=cid)
+            sources.after_step(cid, k, get)
             if use_global:
-                self._poll_contacts(seen, step0 + k, group)
-                continue
-            if not polled:
-                continue
-            # pairs that could touch from this step on join the polled set; a pair seen this
-            # period leaves it (one contact per pair per period)
-            while nxt < len(pairs) and pairs[nxt][0] <= k:
-                active.append(pairs[nxt][1])
-                nxt += 1
-            if active:
-                hits, active = poll_pairs(active, tol)
-                for key in hits:
-                    seen[key] = step0 + k
+                self._poll_contacts(seen, step0 + k, [cid])
+            elif polled:
+                # pairs that could touch from this step on join the polled set; a pair seen this
+                # period leaves it (one contact per pair per period)
+                queue, act = mine_pairs[cid], active[cid]
+                while nxt[cid] < len(queue) and queue[nxt[cid]][0] <= k:
+                    act.append(queue[nxt[cid]][1])
+                    nxt[cid] += 1
+                if act:
+                    hits, active[cid] = poll_pairs(act, tol)
+                    for key in hits:
+                        seen[key] = step0 + k
 
     def _lean(self) -> np.ndarray:
         """How far each body's top edge leans out beyond r_body: body_top sin(tilt)."""
