@@ -20,11 +20,11 @@ figures and the profile behind them):
 
 - 100 Hz physics and 10 solver iterations (pybullet's defaults are 240 Hz and 50).
 - no cone friction; ``solver_batch`` (Bullet's minimumSolverIslandSize) 1024.
-- one pybullet client per ``robots_per_client`` robots (100): Bullet scans its whole list of joint
+- one pybullet client per ``robots_per_client`` robots (50): Bullet scans its whole list of joint
   motors once per island and physics step, and each robot is an island of its own, a cost of
   order (robots per client)^2.
-- each control period, clients that share no ghost step their period in a row (the CPU caches;
-  `bullet_contacts.linked_groups`); optional worker processes run the clients in parallel
+- each control period, every client takes as many physics steps in a row as its ghosts allow (the
+  CPU caches; `bullet_schedule.step_schedule`); optional worker processes run the clients in parallel
   (``workers``, `bullet_parallel`), with the same results bit for bit.
 - DIRECT clients without pybullet's software renderer (`bullet_engine.connect_direct`): it turned
   every collision shape into visual data, most of the loading time.
