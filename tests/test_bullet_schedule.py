@@ -1,16 +1,11 @@
 """The order of the physics steps across region clients (worlds/bullet_schedule.py): every ghost sees
-its robot's pose from the step before, each client runs as many steps in a row as that allows, and
-the physics does not depend on the order."""
+its robot's pose from the step before, and each client runs as many steps in a row as that allows
+(that the physics does not depend on the order: tests/test_bullet_workers.py)."""
 
 import numpy as np
 import pytest
 
-import swarm_bullet.worlds.bullet_contacts as bullet_contacts
-from swarm_bullet.robots import robot_profile
-from swarm_bullet.worlds.bullet import BulletWorld
 from swarm_bullet.worlds.bullet_schedule import step_schedule
-
-PAPER = robot_profile("paper-sim")
 
 
 def _check(order, clients, links, substeps):
@@ -47,32 +42,3 @@ def test_random_links_keep_every_ghost_one_step_behind_its_robot(seed):
     _check(order, clients, links, 10)
     runs = sum(1 for x, y in zip(order, order[1:]) if x[0] == y[0])
     assert runs > 0
-
-
-def _crowd(polling: str):
-    """40 robots in 6 clients without U5: contacts across borders and hand-overs."""
-    rng = np.random.default_rng(5)
-    n = 40
-    with BulletWorld(PAPER, dt=0.1, robots_per_client=8, contact_polling=polling, safety_limit=False) as w:
-        w.reset(np.stack(np.divmod(np.arange(n), 7), axis=1) * 0.5, rng.uniform(-3, 3, n))
-        cmd = np.random.default_rng(1)
-        events, trace = [], []
-        for s in range(12):
-            w.step(cmd.normal(0.0, 1.0, (n, 2)) + (0.5 if s < 6 else -0.5))
-            events += [(c.t, c.i, c.j) for c in w.contacts()]
-            trace.append(np.concatenate([w.positions.ravel(), w.headings, *w.body_velocities(), w.tilts()]))
-        return np.array(trace), events, w._handovers
-
-
-@pytest.mark.parametrize("polling", ["physics", "physics-global"])
-def test_the_physics_is_the_same_bit_for_bit_as_stepping_round_robin(polling, monkeypatch):
-    mine = _crowd(polling)
-
-    def round_robin(clients, links, substeps):
-        return [(c, k) for k in range(substeps) for c in clients]
-
-    monkeypatch.setattr(bullet_contacts, "step_schedule", round_robin)
-    theirs = _crowd(polling)
-    assert mine[2] > 0 and len(mine[1]) > 10               # hand-overs and contacts happened
-    assert np.array_equal(mine[0], theirs[0])
-    assert mine[1:] == theirs[1:]

@@ -1,5 +1,6 @@
 """The bullet world's worker processes (worlds/bullet_parallel.py, bullet_host.py): the same results
-as one process, bit for bit, and no process left behind."""
+as one process, bit for bit, and no process left behind; and one process gives the same results
+whatever the order of the clients' physics steps (worlds/bullet_schedule.py)."""
 
 import os
 import subprocess
@@ -56,6 +57,22 @@ def test_workers_give_the_same_results_bit_for_bit(polling, workers):
     assert one[1:4] == many[1:4]
     time.sleep(0.2)
     assert not any(_alive(pid) for pid in many[4])      # closed with the world
+
+
+@pytest.mark.parametrize("polling", ["physics", "physics-global"])
+def test_the_step_schedule_gives_the_physics_of_round_robin_bit_for_bit(polling, monkeypatch):
+    import swarm_bullet.worlds.bullet_contacts as bullet_contacts
+
+    mine = _crowd(1, polling)
+
+    def round_robin(clients, links, substeps):
+        return [(c, k) for k in range(substeps) for c in clients]
+
+    monkeypatch.setattr(bullet_contacts, "step_schedule", round_robin)
+    theirs = _crowd(1, polling)
+    assert mine[2] > 0 and len(mine[1]) > 10               # hand-overs and contacts happened
+    assert np.array_equal(mine[0], theirs[0])
+    assert mine[1:4] == theirs[1:4]
 
 
 def test_a_worker_error_is_raised_here_and_ends_every_worker():
