@@ -102,8 +102,8 @@ class BulletSettings:
     island_size: int = rule(0, lo=0, hi=1_000_000, help="robots per solver island (0: one per robot)")
     # Robots per pybullet client (0: one client for all). Each client owns one region of the plane
     # (bullet_regions): Bullet's per-island scan of the joint motors costs (robots per client)^2.
-    # Formation runs at n = 1000 (docs/physics.md): 50 was faster than 100 in two of three A/B runs,
-    # and over 50 paired Fig. 5 trials its closest passes were no lower (each inside one client).
+    # Formation runs at n = 350 and 1000 (docs/physics.md): 50 was faster than 100 in four of five
+    # A/B runs, and over 50 paired Fig. 5 trials its closest passes were no lower (each inside one client).
     robots_per_client: int = rule(50, lo=0, hi=1_000_000, help="robots per pybullet client (0: one client)")
     # A robot is handed over to the client of its new region once it is this far beyond its own.
     handover_margin: float = rule(0.3, lo=0.0, hi=1000.0, help="m of hysteresis at region borders")
