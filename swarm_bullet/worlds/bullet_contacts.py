@@ -184,9 +184,7 @@ class ContactSensing:
         The clients take their steps in the order of `bullet_schedule.step_schedule`: each as many
         in a row as its ghosts allow (a ghost needs its robot's pose after the step before). Each
         client gets the same calls in the same order whatever the order across clients; it only
-        keeps one client's data in the CPU caches for longer (stepping 12 clients of 84 robots
-        round-robin cost 21 us per robot and step, each client's period in a row 15 us;
-        docs/physics.md)."""
+        keeps one client's data in the CPU caches for longer (docs/physics.md, "the caches")."""
         cids = self._cids
         seen: dict[tuple[int, int], int] = {}
         mode = self.settings.contact_polling
