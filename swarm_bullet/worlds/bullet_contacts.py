@@ -26,7 +26,7 @@ import numpy as np
 
 from .base import Contact
 from .bullet_engine import p
-from .bullet_schedule import SourcePoses, step_schedule
+from .bullet_schedule import PeriodSteps, SourcePoses, step_schedule
 
 
 def ghost_needs(i: np.ndarray, j: np.ndarray, first: np.ndarray, own: np.ndarray, k: int) -> list[dict[int, int]]:
@@ -77,19 +77,6 @@ def linked_groups(clients: list[int], links: list[tuple[int, int]]) -> list[list
     for c in clients:
         groups.setdefault(find(c), []).append(c)
     return list(groups.values())
-
-
-def poll_pairs(active: list[tuple], tol: float) -> tuple[list[tuple[int, int]], list[tuple]]:
-    """One physics step's pair queries: of the ``active`` pairs (i, j, body of i, body of j or of its
-    ghost, client), the (i, j) whose bodies touch within ``tol``, and the pairs still to poll."""
-    get = p.getContactPoints
-    hits, keep = [], []
-    for pair in active:
-        if any(pt[8] <= tol for pt in get(pair[2], pair[3], physicsClientId=pair[4])):
-            hits.append((pair[0], pair[1]))
-        else:
-            keep.append(pair)
-    return hits, keep
 
 
 def ghost_touches(pool, body: int, robot: int, pos, orn, tol: float) -> bool:
@@ -218,49 +205,24 @@ class ContactSensing:
                       use_global: bool, polled: bool) -> None:
         """The period's physics steps of every client in `step_schedule` order, with their ghosts
         and pair queries (``pairs``: (first step, pair), sorted by first step; a pair is queried
-        in its client, pair[4]). Before step k a ghost stands where its robot was after its own
-        client's step k - 1 (`SourcePoses`), or at the last period's pose for k = 0."""
-        step_sim, reset = p.stepSimulation, p.resetBasePositionAndOrientation
-        get = p.getBasePositionAndOrientation
-        tol = self.settings.contact_tolerance
+        in its client, pair[4]): `bullet_schedule.PeriodSteps`. Before step k a ghost stands where
+        its robot was after its own client's step k - 1 (`SourcePoses`), or at the last period's
+        pose for k = 0."""
         cids = self._cids
-        mine_ghosts: dict[int, list[tuple]] = {c: [] for c in cids}    # each sorted by first step
-        mine_pairs: dict[int, list[tuple]] = {c: [] for c in cids}
-        for g in ghosts:
-            mine_ghosts[g[3]].append(g)
-        for q in pairs:
-            mine_pairs[q[1][4]].append(q)
-        active: dict[int, list[tuple]] = {c: [] for c in cids}
-        placed: dict[int, list[tuple]] = {c: [] for c in cids}
-        nxt = dict.fromkeys(cids, 0)
-        nxt_ghost = dict.fromkeys(cids, 0)
-        sources = SourcePoses(ghosts, self.substeps)
         com, quat = self._com_pos, self._com_quat
-        for cid, k in step_schedule(cids, [(g[3], g[1], g[0]) for g in ghosts], self.substeps):
-            todo, here = mine_ghosts[cid], placed[cid]
-            while nxt_ghost[cid] < len(todo) and todo[nxt_ghost[cid]][0] <= k:
-                here.append(todo[nxt_ghost[cid]])
-                nxt_ghost[cid] += 1
-            for _, src, body, _, ghost, r in here:
-                if k == 0:      # the poses read at the end of the last period
-                    reset(ghost, com[r].tolist(), quat[r].tolist(), physicsClientId=cid)
-                else:
-                    reset(ghost, *sources.pose(src, body, k), physicsClientId=cid)
-            step_sim(physicsClientId=cid)
-            sources.after_step(cid, k, get)
-            if use_global:
-                self._poll_contacts(seen, step0 + k, [cid])
-            elif polled:
-                # pairs that could touch from this step on join the polled set; a pair seen this
-                # period leaves it (one contact per pair per period)
-                queue, act = mine_pairs[cid], active[cid]
-                while nxt[cid] < len(queue) and queue[nxt[cid]][0] <= k:
-                    act.append(queue[nxt[cid]][1])
-                    nxt[cid] += 1
-                if act:
-                    hits, active[cid] = poll_pairs(act, tol)
-                    for key in hits:
-                        seen[key] = step0 + k
+        placed = [(s0, src, body, cid, ghost, (com[r].tolist(), quat[r].tolist()))
+                  for s0, src, body, cid, ghost, r in ghosts]
+
+        def poll_global(cid: int, step: int) -> list:
+            self._poll_contacts(seen, step, [cid])
+            return []
+
+        run = PeriodSteps({cid: cid for cid in cids}, placed,
+                          [(s0, q[4], q) for s0, q in pairs] if polled else [],
+                          SourcePoses(ghosts, self.substeps), p.getBasePositionAndOrientation,
+                          self.settings.contact_tolerance, step0, poll_global if use_global else None)
+        for i, j, step in run.run(step_schedule(cids, [(g[3], g[1], g[0]) for g in ghosts], self.substeps)):
+            seen[(i, j)] = step
 
     def _lean(self) -> np.ndarray:
         """How far each body's top edge leans out beyond r_body: body_top sin(tilt)."""

@@ -20,7 +20,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from .bullet_contacts import ghost_touches, linked_groups, poll_pairs, touching_robots
+from .bullet_contacts import ghost_touches, touching_robots
+from .bullet_schedule import PeriodSteps, SourcePoses, poll_pairs
 from .bullet_engine import hold_anchors, inertial_frame, p, quiet_stdout
 from .bullet_regions import GhostPool, capture_state, ghost_shape
 
@@ -121,78 +122,42 @@ class RegionHost:
         self._targets(*job["targets"])
         ghosts = []
         for c, pool in self.pools.items():
-            ghosts += [(s0, c, r, g) for s0, r, g in pool.plan(job["needs"].get(c, {}))]
+            ghosts += [(s0, job["src"][r], r, c, g, job["com0"].get(r)) for s0, r, g in pool.plan(job["needs"].get(c, {}))]
         ghosts.sort(key=lambda g: g[0])
         pairs = []
         for i, j, s0 in job["pairs"]:
             c = self.where[i]
             other = self.body[j] if self.where.get(j) == c else self.pools[c].of[j]
-            pairs.append((s0, (i, j, self.body[i], other, self.cid[c])))
+            pairs.append((s0, c, (i, j, self.body[i], other, self.cid[c])))
         hits = self._steps(job, ghosts, pairs, exchange)
         return {"hits": hits, "arrived": arrived, "state": self.read()}
 
-    def _place(self, placed, k: int, com0: dict, imports: dict) -> None:
-        """Put each placed ghost where its robot is now (before physics step k)."""
-        reset, get = p.resetBasePositionAndOrientation, p.getBasePositionAndOrientation
-        for _, c, r, ghost in placed:
-            if k == 0:
-                pos, orn = com0[r]
-            elif r in self.where:
-                pos, orn = get(self.body[r], physicsClientId=self.cid[self.where[r]])
-            else:
-                pos, orn = imports[r]
-            reset(ghost, pos, orn, physicsClientId=self.cid[c])
-
     def _steps(self, job: dict, ghosts: list, pairs: list, exchange) -> list[tuple[int, int, int]]:
-        """The period's physics steps, group by group as in one process
-        (`bullet_contacts.linked_groups`); the clients linked to another worker's through ghosts
-        run last, step by step with the exchange of poses."""
-        links = [(self.where[r], c) for _, c, r, _ in ghosts if r in self.where]
-        remote = {c for _, c, r, _ in ghosts if r not in self.where}
-        remote |= {self.where[r] for r, _ in job["exports"]}
-        tied: list[int] = []
-        hits: list[tuple[int, int, int]] = []
-        for group in linked_groups(list(self.cid), links):
-            if remote.intersection(group):
-                tied += group
-            else:
-                hits += self._run_group(group, ghosts, pairs, job, None)
-        if job["lockstep"]:
-            hits += self._run_group(tied, ghosts, pairs, job, exchange)
-        return hits
+        """The period's physics steps in the rounds the world gives (`bullet_schedule.round_schedule`,
+        the clients of this worker), with `PeriodSteps` as in one process. Between two rounds
+        ``exchange`` sends the poses recorded this round that other workers' ghosts need and
+        returns those this worker's ghosts need."""
+        get_pose = p.getBasePositionAndOrientation
 
-    def _run_group(self, group: list[int], ghosts: list, pairs: list, job: dict, exchange) -> list:
-        """Physics steps of the clients ``group`` (world client indices) with their ghosts and pair
-        queries; with ``exchange``, the poses other workers need are sent after every step but the last."""
-        substeps, step0, tol = job["substeps"], job["step0"], job["tol"]
-        step_sim = p.stepSimulation
-        members = set(group)
-        cids = [self.cid[c] for c in group]
-        ghosts = [g for g in ghosts if g[1] in members]
-        pairs = [q for q in pairs if self.where[q[1][0]] in members]
+        def get(r: int, physicsClientId: int) -> tuple:
+            return get_pose(self.body[r], physicsClientId=self.cid[physicsClientId])
+
+        exported = {r for r, _ in job["exports"]}
+        sources = SourcePoses(ghosts + [(s0, self.where[r], r) for r, s0 in job["exports"]], job["substeps"])
+        poll_global = None
+        if job["global"]:
+            def poll_global(c: int, step: int) -> list[tuple[int, int]]:
+                return [(i, j) for i, j, _ in self.op_poll(step, [c])]
+
+        run = PeriodSteps(self.cid, ghosts, pairs, sources, get, job["tol"], job["step0"], poll_global)
         hits: list[tuple[int, int, int]] = []
-        placed, active, imports = [], [], {}
-        nxt_ghost = nxt = 0
-        for k in range(substeps):
-            while nxt_ghost < len(ghosts) and ghosts[nxt_ghost][0] <= k:
-                placed.append(ghosts[nxt_ghost])
-                nxt_ghost += 1
-            if placed:
-                self._place(placed, k, job["com0"], imports)
-            for cid in cids:
-                step_sim(physicsClientId=cid)
-            if job["global"]:
-                hits += self.op_poll(step0 + k, group)
-            elif job["polled"]:
-                while nxt < len(pairs) and pairs[nxt][0] <= k:
-                    active.append(pairs[nxt][1])
-                    nxt += 1
-                found, active = poll_pairs(active, tol)
-                hits += [(i, j, step0 + k) for i, j in found]
-            if exchange is not None and k < substeps - 1:
-                out = {r: p.getBasePositionAndOrientation(self.body[r], physicsClientId=self.cid[self.where[r]])
-                       for r, s0 in job["exports"] if s0 <= k + 1}
-                imports = exchange(out)
+        rounds, mark = job["rounds"], 0
+        for t, order in enumerate(rounds):
+            hits += run.run(order)
+            if t < len(rounds) - 1:
+                out = {key: pose for key, pose in sources.recorded(mark).items() if key[1] in exported}
+                mark = sources.count()
+                sources.take(exchange(out))
         return hits
 
     # ------------------------------------------------------------------ contact safety net

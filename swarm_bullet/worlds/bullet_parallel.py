@@ -34,6 +34,7 @@ from .bullet import BulletWorld
 from .bullet_contacts import ghost_needs, prefer_global
 from .bullet_engine import p, yaw_quaternions
 from .bullet_regions import RegionGrid, client_count
+from .bullet_schedule import round_schedule
 
 
 class WorkerPool:
@@ -216,19 +217,23 @@ class ParallelBulletWorld(BulletWorld):
         self._members = [np.flatnonzero(owner == c) for c in range(self._k)]
         return loads, moving
 
-    def _jobs(self, i, j, first, polled: bool, use_global: bool) -> tuple[list[dict], bool]:
-        """The period's job for every worker, and whether the workers must exchange poses each step."""
+    def _jobs(self, i, j, first, polled: bool, use_global: bool) -> tuple[list[dict], list[set[int]]]:
+        """The period's job for every worker (with its share of `round_schedule`'s rounds), and
+        for each worker the robots of other workers whose poses its ghosts need."""
         loads, forced, changed, wl, wr = self._pending
         count, own, ws = self._pool.count, self._owner, self._worker_of
         needs = ghost_needs(i, j, first, own, self._k)
         exports = [{} for _ in range(count)]
-        lockstep = False
+        imports = [set() for _ in range(count)]
+        links = []
         for c, need in enumerate(needs):
             for r, s0 in need.items():
+                links.append((c, int(own[r]), s0))
                 src = ws[own[r]]
                 if src != ws[c]:
-                    lockstep = True
+                    imports[ws[c]].add(r)
                     exports[src][r] = min(s0, exports[src].get(r, s0))
+        rounds = round_schedule(list(range(self._k)), links, self.substeps, dict(enumerate(ws.tolist())))
         at0 = {r for need in needs for r, s0 in need.items() if s0 == 0}
         com0 = {r: (self._com_pos[r].tolist(), self._com_quat[r].tolist()) for r in sorted(at0)}
         step0 = self._steps + 1
@@ -243,12 +248,14 @@ class ParallelBulletWorld(BulletWorld):
                 "forced": (f.tolist(), self._sent[0][f].tolist(), self._sent[1][f].tolist()),
                 "targets": (t.tolist(), wl[t].tolist(), wr[t].tolist()),
                 "needs": {int(c): needs[c] for c in clients if needs[c]},
+                "src": {r: int(own[r]) for c in clients for r in needs[c]},
                 "pairs": list(zip(i[here].tolist(), j[here].tolist(), first[here].tolist())),
                 "com0": {r: com0[r] for c in clients for r in needs[c] if r in com0},
-                "exports": sorted(exports[w].items()), "lockstep": lockstep, "substeps": self.substeps,
-                "step0": step0, "tol": self.settings.contact_tolerance, "global": use_global,
-                "polled": polled})
-        return jobs, lockstep
+                "exports": sorted(exports[w].items()),
+                "rounds": [[(c, k) for c, k in order if ws[c] == w] for order in rounds],
+                "substeps": self.substeps, "step0": step0, "tol": self.settings.contact_tolerance,
+                "global": use_global, "polled": polled})
+        return jobs, imports
 
     def _run_physics(self) -> None:
         if not self._parallel:
@@ -258,15 +265,15 @@ class ParallelBulletWorld(BulletWorld):
         use_global = mode == "physics-global" or (
             mode == "physics" and prefer_global(len(i), first, self._n, self._k, self.substeps))
         polled = mode != "control" and not use_global
-        jobs, lockstep = self._jobs(i, j, first, polled, use_global)
+        jobs, imports = self._jobs(i, j, first, polled, use_global)
         for w, job in enumerate(jobs):
             pool.send(w, "period", job)
-        for _ in range(self.substeps - 1 if lockstep else 0):
+        for _ in range(len(jobs[0]["rounds"]) - 1):
             poses = {}
             for w in range(pool.count):
                 poses.update(pool.receive(w, "poses"))
-            for conn in pool.conns:
-                conn.send(poses)
+            for conn, wanted in zip(pool.conns, imports):
+                conn.send({key: pose for key, pose in poses.items() if key[1] in wanted})
         replies = [pool.receive(w) for w in range(pool.count)]
         seen: dict[tuple[int, int], int] = {}
         for reply in replies:

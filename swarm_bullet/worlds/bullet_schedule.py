@@ -18,40 +18,77 @@ reached yet.
 
 from __future__ import annotations
 
+from .bullet_engine import p
 
-def step_schedule(clients: list[int], links: list[tuple[int, int, int]], substeps: int) -> list[tuple[int, int]]:
-    """The period's physics steps as (client, step) in the order to take them.
+
+def round_schedule(clients: list[int], links: list[tuple[int, int, int]], substeps: int,
+                   group: dict | None = None) -> list[list[tuple[int, int]]]:
+    """The period's physics steps as rounds of (client, step), when the clients are split into
+    groups (``group[c]``, the worker processes) that learn of one another's steps only between
+    rounds; with no ``group``, one group and one round (`step_schedule`).
 
     ``links``: (a, b, s0) for each ghost in client a of a robot of client b, needed from step s0
     on. Client a takes step k only after every b with a link (a, b, s0 <= k) took step k - 1 (step
-    0 needs no other client: its ghosts stand where the last period left their robots). Greedy:
-    the clients in turn, each as far as it may go, until all have taken ``substeps`` steps. It
-    never stalls: the client with the fewest steps taken may always take its next one.
+    0 needs no other client: its ghosts stand where the last period left their robots); a b of
+    another group counts as having taken the steps it had taken when the round began. Greedy: in
+    each round the clients in turn, each as far as it may go, until none can go on. It never
+    stalls, and after round t every client has taken at least t + 1 steps (the clients with the
+    fewest steps may always take their next one), so there are at most ``substeps`` rounds.
     """
     waits: dict[int, list[tuple[int, int]]] = {c: [] for c in clients}
     for a, b, s0 in links:
         waits[a].append((max(int(s0), 1), b))
+    same = (lambda a, b: True) if group is None else (lambda a, b: group[a] == group[b])
     done = dict.fromkeys(clients, 0)
-    order: list[tuple[int, int]] = []
-    total = len(clients) * substeps
-    while len(order) < total:
-        for c in clients:
-            k = done[c]
-            need = waits[c]
-            while k < substeps and all(done[b] >= k for s0, b in need if s0 <= k):
-                order.append((c, k))
-                k += 1
-            done[c] = k
-    return order
+    rounds: list[list[tuple[int, int]]] = []
+    total, taken = len(clients) * substeps, 0
+    while taken < total:
+        known = dict(done)          # what each group knows of the others' steps this round
+        order: list[tuple[int, int]] = []
+        moved = True
+        while moved:
+            moved = False
+            for c in clients:
+                k = done[c]
+                need = [(s0, b, done if same(c, b) else known) for s0, b in waits[c]]
+                while k < substeps and all(seen[b] >= k for s0, b, seen in need if s0 <= k):
+                    order.append((c, k))
+                    k += 1
+                moved |= k > done[c]
+                done[c] = k
+        taken += len(order)
+        rounds.append(order)
+    return rounds
+
+
+def step_schedule(clients: list[int], links: list[tuple[int, int, int]], substeps: int) -> list[tuple[int, int]]:
+    """The period's physics steps as (client, step) in the order to take them, in one process:
+    each client as many steps in a row as its ghosts allow (`round_schedule` with one group)."""
+    return [step for order in round_schedule(clients, links, substeps) for step in order]
+
+
+def poll_pairs(active: list[tuple], tol: float) -> tuple[list[tuple[int, int]], list[tuple]]:
+    """One physics step's pair queries: of the ``active`` pairs (i, j, body of i, body of j or of its
+    ghost, client), the (i, j) whose bodies touch within ``tol``, and the pairs still to poll."""
+    get = p.getContactPoints
+    hits, keep = [], []
+    for pair in active:
+        if any(pt[8] <= tol for pt in get(pair[2], pair[3], physicsClientId=pair[4])):
+            hits.append((pair[0], pair[1]))
+        else:
+            keep.append(pair)
+    return hits, keep
 
 
 class SourcePoses:
     """The poses of the robots that ghosts stand for, after each physics step of their clients.
 
-    ``ghosts``: the period's ghosts as (first step, source client, source body, client, ghost,
-    robot). ``after_step(cid, k, get)`` records, once client cid has taken step k, the pose of each
-    of its robots some ghost needs before step k + 1; ``pose(source client, body, k)`` is then the
-    pose a ghost takes before step k (k >= 1).
+    ``ghosts``: (first step, source client, source body, ...) for each ghost (or each robot whose
+    poses another worker's ghosts need). ``after_step(c, k, get)`` records, once client c has taken
+    step k, the pose (``get(body, physicsClientId=c)``) of each of its robots some ghost needs
+    before step k + 1; ``pose(source client, body, k)`` is then the pose a ghost takes before step
+    k (k >= 1). ``recorded(start)``: the poses recorded since the ``start``-th, to send to another
+    worker, which ``take``s them.
     """
 
     def __init__(self, ghosts: list[tuple], substeps: int) -> None:
@@ -63,6 +100,7 @@ class SourcePoses:
         for (src, body), s0 in sorted(first.items()):
             self._wanted.setdefault(src, []).append((s0, body))
         self._poses: dict[tuple[int, int, int], tuple] = {}
+        self._log: list[tuple[int, int, int]] = []
         self._last = substeps - 1
 
     def after_step(self, cid: int, k: int, get) -> None:
@@ -72,7 +110,75 @@ class SourcePoses:
             return
         for s0, body in wanted:
             if s0 <= k + 1:
-                self._poses[(cid, body, k + 1)] = get(body, physicsClientId=cid)
+                key = (cid, body, k + 1)
+                self._poses[key] = get(body, physicsClientId=cid)
+                self._log.append(key)
 
     def pose(self, src: int, body: int, k: int) -> tuple:
         return self._poses[(src, body, k)]
+
+    def recorded(self, start: int) -> dict[tuple[int, int, int], tuple]:
+        return {key: self._poses[key] for key in self._log[start:]}
+
+    def count(self) -> int:
+        return len(self._log)
+
+    def take(self, poses: dict[tuple[int, int, int], tuple]) -> None:
+        self._poses.update(poses)
+
+
+class PeriodSteps:
+    """One control period's physics steps of some clients, in a given order, with their ghosts and
+    pair queries: the loop shared by the one-process world (`ContactSensing._step_clients`) and a
+    worker (`bullet_host.RegionHost`).
+
+    Clients are named by keys; ``cids[key]`` is the pybullet client. ``ghosts``: (first step,
+    source client, source body, key, ghost body, pose before step 0), sorted by first step; before
+    step k >= 1 a ghost stands where `SourcePoses` says its robot was after its client's step
+    k - 1. ``pairs``: (first step, key, (i, j, body of i, body of j or of its ghost, pybullet
+    client)), sorted by first step; a pair is queried after every step from its first until it
+    touches (once per period). With ``poll_global(key, step)`` (a list of (i, j)) a global query
+    per client and step replaces the pair queries. ``run(order)`` takes the steps (key, k) and
+    returns the contacts seen as (i, j, step0 + k).
+    """
+
+    def __init__(self, cids: dict, ghosts: list[tuple], pairs: list[tuple], sources: SourcePoses, get,
+                 tol: float, step0: int, poll_global=None) -> None:
+        self.cids, self.sources, self.get = cids, sources, get
+        self.tol, self.step0, self.poll_global = tol, step0, poll_global
+        self.ghosts: dict = {c: [] for c in cids}
+        self.pairs: dict = {c: [] for c in cids}
+        for g in ghosts:
+            self.ghosts[g[3]].append(g)
+        for s0, c, pair in pairs:
+            self.pairs[c].append((s0, pair))
+        self.placed: dict = {c: [] for c in cids}
+        self.active: dict = {c: [] for c in cids}
+        self.next_ghost = dict.fromkeys(cids, 0)
+        self.next_pair = dict.fromkeys(cids, 0)
+
+    def run(self, order: list[tuple[int, int]]) -> list[tuple[int, int, int]]:
+        step_sim, reset = p.stepSimulation, p.resetBasePositionAndOrientation
+        sources, get, hits = self.sources, self.get, []
+        for c, k in order:
+            cid, todo, here = self.cids[c], self.ghosts[c], self.placed[c]
+            while self.next_ghost[c] < len(todo) and todo[self.next_ghost[c]][0] <= k:
+                here.append(todo[self.next_ghost[c]])
+                self.next_ghost[c] += 1
+            for _, src, body, _, ghost, start in here:
+                reset(ghost, *(start if k == 0 else sources.pose(src, body, k)), physicsClientId=cid)
+            step_sim(physicsClientId=cid)
+            sources.after_step(c, k, get)
+            if self.poll_global is not None:
+                hits += [(i, j, self.step0 + k) for i, j in self.poll_global(c, self.step0 + k)]
+                continue
+            # pairs that could touch from this step on join the polled set; a pair seen this
+            # period leaves it (one contact per pair per period)
+            queue, act = self.pairs[c], self.active[c]
+            while self.next_pair[c] < len(queue) and queue[self.next_pair[c]][0] <= k:
+                act.append(queue[self.next_pair[c]][1])
+                self.next_pair[c] += 1
+            if act:
+                found, self.active[c] = poll_pairs(act, self.tol)
+                hits += [(i, j, self.step0 + k) for i, j in found]
+        return hits
