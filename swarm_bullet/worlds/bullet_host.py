@@ -2,9 +2,11 @@
 
 A `RegionHost` owns some of the region clients of a split world (`bullet_regions`) and runs them
 on batched commands: one message per control period (hand-overs, wheel targets, the period's
-ghosts and contact pairs; the poses and velocities come back as numpy arrays), and, while a ghost
-in one of its clients stands for a robot that another worker runs, one exchange of those robots'
-poses per physics step. Every client gets the same pybullet calls, in the same order, with the
+ghosts, contact pairs and the worker's share of the step schedule; the poses and velocities come
+back as numpy arrays), and, while a ghost in one of its clients stands for a robot that another
+worker runs, one exchange of those robots' poses between two rounds of the schedule
+(`bullet_schedule.round_schedule`: each client as many steps in a row as the poses known allow).
+Every client gets the same pybullet calls, in the same order, with the
 same arguments as in the one-process world (`BulletWorld`; the configuration calls are its own
 methods, run on a `BulletWorld` held here), so each client's physics is bit for bit the same.
 
@@ -21,7 +23,7 @@ from dataclasses import replace
 import numpy as np
 
 from .bullet_contacts import ghost_touches, touching_robots
-from .bullet_schedule import PeriodSteps, SourcePoses, poll_pairs
+from .bullet_schedule import PeriodSteps, SourcePoses
 from .bullet_engine import hold_anchors, inertial_frame, p, quiet_stdout
 from .bullet_regions import GhostPool, capture_state, ghost_shape
 
@@ -110,8 +112,8 @@ class RegionHost:
     def op_period(self, job: dict, exchange) -> dict:
         """Arrivals, wheel targets and one control period of physics steps with contact polling
         (the physics loop of `bullet_contacts.ContactSensing._run_physics`, for these clients).
-        ``exchange(exports)`` sends the poses other workers' ghosts need after a step and returns
-        the poses this worker's ghosts need (only when ``job["lockstep"]``)."""
+        ``exchange(exports)`` sends the poses other workers' ghosts need after a round of steps and
+        returns the poses this worker's ghosts need (between rounds, `_steps`)."""
         arrived = {}
         for r, c, state in job["loads"]:
             arrived[r] = self.body[r] = self.w._arrive(self.cid[c], self.bits[c], state)
@@ -122,7 +124,8 @@ class RegionHost:
         self._targets(*job["targets"])
         ghosts = []
         for c, pool in self.pools.items():
-            ghosts += [(s0, job["src"][r], r, c, g, job["com0"].get(r)) for s0, r, g in pool.plan(job["needs"].get(c, {}))]
+            ghosts += [(s0, job["src"][r], r, c, g, job["com0"].get(r))
+                       for s0, r, g in pool.plan(job["needs"].get(c, {}))]
         ghosts.sort(key=lambda g: g[0])
         pairs = []
         for i, j, s0 in job["pairs"]:

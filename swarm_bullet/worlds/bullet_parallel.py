@@ -10,8 +10,9 @@ need ghosts where, and the contact bookkeeping.
 Messages are batched per worker: one per control period (hand-overs, wheel targets, ghosts and
 contact pairs out; contact hits, poses and velocities back as numpy arrays), two more in a period
 with hand-overs or the contact safety net, and, in a period in which a ghost stands for a robot
-of another worker, one exchange of those robots' poses per physics step, so that every ghost is
-where its robot is at the start of each physics step, as in one process. Each client gets the
+of another worker, one exchange of those robots' poses between two rounds of the step schedule
+(`bullet_schedule.round_schedule`, at most one per physics step), so that every ghost is where its
+robot is at the start of each physics step, as in one process. Each client gets the
 same pybullet calls in the same order, so the results are bit-identical to ``workers = 1``.
 
 Shutdown: `close` (also at garbage collection, and after an error in a worker) ends every worker;

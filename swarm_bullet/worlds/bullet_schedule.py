@@ -13,7 +13,10 @@ Why the order matters: stepping twelve clients of 84 robots round-robin (step k 
 before step k + 1) costs about 1.5 times as much as the same physics stepped one client's period
 at a time (docs/physics.md, the CPU caches). `step_schedule` lets each client run as many steps
 in a row as its ghosts allow: up to the first step at which it needs a pose another client has not
-reached yet.
+reached yet. With worker processes (`bullet_host`) a worker learns of another's steps only when
+they exchange poses; `round_schedule` splits the period into rounds, each worker's clients going
+as far as the poses known allow in each, with one exchange between two rounds. `PeriodSteps` is
+the loop that takes a schedule's steps, in one process and in a worker alike.
 """
 
 from __future__ import annotations
@@ -35,9 +38,13 @@ def round_schedule(clients: list[int], links: list[tuple[int, int, int]], subste
     stalls, and after round t every client has taken at least t + 1 steps (the clients with the
     fewest steps may always take their next one), so there are at most ``substeps`` rounds.
     """
-    waits: dict[int, list[tuple[int, int]]] = {c: [] for c in clients}
+    first: dict[tuple[int, int], int] = {}      # (a, b): the first step a needs b's poses at
     for a, b, s0 in links:
-        waits[a].append((max(int(s0), 1), b))
+        s0 = max(int(s0), 1)
+        first[(a, b)] = min(first.get((a, b), s0), s0)
+    waits: dict[int, list[tuple[int, int]]] = {c: [] for c in clients}
+    for (a, b), s0 in first.items():
+        waits[a].append((s0, b))
     same = (lambda a, b: True) if group is None else (lambda a, b: group[a] == group[b])
     done = dict.fromkeys(clients, 0)
     rounds: list[list[tuple[int, int]]] = []
