@@ -30,13 +30,13 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def _crowd(workers: int, polling: str):
+def _crowd(workers: int, polling: str, spacing: float = 0.5):
     """40 robots in 6 clients without U5: contacts across borders, hand-overs."""
     rng = np.random.default_rng(5)
     n = 40
     with BulletWorld(PAPER, dt=0.1, robots_per_client=8, workers=workers, contact_polling=polling,
                      safety_limit=False) as w:
-        w.reset(np.stack(np.divmod(np.arange(n), 7), axis=1) * 0.5, rng.uniform(-3, 3, n))
+        w.reset(np.stack(np.divmod(np.arange(n), 7), axis=1) * spacing, rng.uniform(-3, 3, n))
         cmd = np.random.default_rng(1)
         events, trace = [], []
         for s in range(12):
@@ -47,10 +47,23 @@ def _crowd(workers: int, polling: str):
         return np.array(trace), events, w._handovers, len(set(w._owner.tolist())), pids
 
 
-@pytest.mark.parametrize("polling,workers", [("physics", 2), ("control", 3)])
-def test_workers_give_the_same_results_bit_for_bit(polling, workers):
-    one = _crowd(1, polling)
-    many = _crowd(workers, polling)
+@pytest.mark.parametrize("polling,workers,spacing", [("physics", 2, 0.5), ("control", 3, 0.5), ("physics", 2, 0.7)])
+def test_workers_give_the_same_results_bit_for_bit(polling, workers, spacing, monkeypatch):
+    import swarm_bullet.worlds.bullet_parallel as bullet_parallel
+    from swarm_bullet.worlds.bullet_schedule import round_schedule
+
+    rounds = []
+
+    def counted(*args):
+        rounds.append(len(out := round_schedule(*args)))
+        return out
+
+    monkeypatch.setattr(bullet_parallel, "round_schedule", counted)
+    one = _crowd(1, polling, spacing)
+    many = _crowd(workers, polling, spacing)
+    assert max(rounds) > 1                               # ghosts across workers: poses exchanged
+    if spacing > 0.5:                                    # and rounds of several steps in a row
+        assert min(rounds) < 10
     assert len(many[4]) == workers and one[3] == many[3] == 6
     assert one[2] > 0 and one[1]                         # hand-overs and contacts happened
     assert np.array_equal(one[0], many[0])
