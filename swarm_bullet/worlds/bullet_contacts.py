@@ -210,8 +210,8 @@ class ContactSensing:
         pose for k = 0."""
         cids = self._cids
         com, quat = self._com_pos, self._com_quat
-        placed = [(s0, src, body, cid, ghost, (com[r].tolist(), quat[r].tolist()))
-                  for s0, src, body, cid, ghost, r in ghosts]
+        placed = [(s0, src, body, cid, ghost, (com[r].tolist(), quat[r].tolist()) if s0 == 0 else None)
+                  for s0, src, body, cid, ghost, r in ghosts]       # at step 0: the last period's poses
 
         def poll_global(cid: int, step: int) -> list:
             self._poll_contacts(seen, step, [cid])

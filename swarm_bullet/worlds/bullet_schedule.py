@@ -42,10 +42,10 @@ def round_schedule(clients: list[int], links: list[tuple[int, int, int]], subste
     for a, b, s0 in links:
         s0 = max(int(s0), 1)
         first[(a, b)] = min(first.get((a, b), s0), s0)
-    waits: dict[int, list[tuple[int, int]]] = {c: [] for c in clients}
+    near: dict[int, list[tuple[int, int]]] = {c: [] for c in clients}     # b in a's group
+    far: dict[int, list[tuple[int, int]]] = {c: [] for c in clients}      # b in another group
     for (a, b), s0 in first.items():
-        waits[a].append((s0, b))
-    same = (lambda a, b: True) if group is None else (lambda a, b: group[a] == group[b])
+        (near if group is None or group[a] == group[b] else far)[a].append((s0, b))
     done = dict.fromkeys(clients, 0)
     rounds: list[list[tuple[int, int]]] = []
     total, taken = len(clients) * substeps, 0
@@ -56,9 +56,9 @@ def round_schedule(clients: list[int], links: list[tuple[int, int, int]], subste
         while moved:
             moved = False
             for c in clients:
-                k = done[c]
-                need = [(s0, b, done if same(c, b) else known) for s0, b in waits[c]]
-                while k < substeps and all(seen[b] >= k for s0, b, seen in need if s0 <= k):
+                k, mine, theirs = done[c], near[c], far[c]
+                while (k < substeps and all(done[b] >= k for s0, b in mine if s0 <= k)
+                       and all(known[b] >= k for s0, b in theirs if s0 <= k)):
                     order.append((c, k))
                     k += 1
                 moved |= k > done[c]
@@ -166,26 +166,29 @@ class PeriodSteps:
 
     def run(self, order: list[tuple[int, int]]) -> list[tuple[int, int, int]]:
         step_sim, reset = p.stepSimulation, p.resetBasePositionAndOrientation
-        sources, get, hits = self.sources, self.get, []
+        sources, get, step0, poll_global = self.sources, self.get, self.step0, self.poll_global
+        cids, ghosts, placed, next_ghost = self.cids, self.ghosts, self.placed, self.next_ghost
+        pairs, active, next_pair = self.pairs, self.active, self.next_pair
+        hits: list[tuple[int, int, int]] = []
         for c, k in order:
-            cid, todo, here = self.cids[c], self.ghosts[c], self.placed[c]
-            while self.next_ghost[c] < len(todo) and todo[self.next_ghost[c]][0] <= k:
-                here.append(todo[self.next_ghost[c]])
-                self.next_ghost[c] += 1
+            cid, todo, here = cids[c], ghosts[c], placed[c]
+            while next_ghost[c] < len(todo) and todo[next_ghost[c]][0] <= k:
+                here.append(todo[next_ghost[c]])
+                next_ghost[c] += 1
             for _, src, body, _, ghost, start in here:
                 reset(ghost, *(start if k == 0 else sources.pose(src, body, k)), physicsClientId=cid)
             step_sim(physicsClientId=cid)
             sources.after_step(c, k, get)
-            if self.poll_global is not None:
-                hits += [(i, j, self.step0 + k) for i, j in self.poll_global(c, self.step0 + k)]
+            if poll_global is not None:
+                hits += [(i, j, step0 + k) for i, j in poll_global(c, step0 + k)]
                 continue
             # pairs that could touch from this step on join the polled set; a pair seen this
             # period leaves it (one contact per pair per period)
-            queue, act = self.pairs[c], self.active[c]
-            while self.next_pair[c] < len(queue) and queue[self.next_pair[c]][0] <= k:
-                act.append(queue[self.next_pair[c]][1])
-                self.next_pair[c] += 1
+            queue, act = pairs[c], active[c]
+            while next_pair[c] < len(queue) and queue[next_pair[c]][0] <= k:
+                act.append(queue[next_pair[c]][1])
+                next_pair[c] += 1
             if act:
-                found, self.active[c] = poll_pairs(act, self.tol)
-                hits += [(i, j, self.step0 + k) for i, j in found]
+                found, active[c] = poll_pairs(act, self.tol)
+                hits += [(i, j, step0 + k) for i, j in found]
         return hits
