@@ -148,11 +148,3 @@ def test_overfull_client_redraws_the_borders_and_reset_starts_afresh():
         assert len(w._cids) == 1 and w._ghosts == [] and w.n == 2
         w.step(np.array([[0.3, 0.0], [0.3, 0.0]]))
         assert np.all(w.positions[:, 0] > [0.0, 1.0])
-
-
-def test_linked_groups_join_clients_that_share_ghosts():
-    from swarm_bullet.worlds.bullet_contacts import linked_groups
-
-    assert linked_groups([5, 6, 7, 8], []) == [[5], [6], [7], [8]]
-    # a ghost in 8 of a robot of 6, and one in 5 of a robot of 8: 5, 6, 8 step together
-    assert linked_groups([5, 6, 7, 8], [(6, 8), (8, 5)]) == [[5, 6, 8], [7]]

@@ -58,27 +58,6 @@ def prefer_global(pairs: int, first: np.ndarray, n: int, clients: int, substeps:
     return queries * (2.0 + 0.035 * n / clients) > 9.0 * n * substeps
 
 
-def linked_groups(clients: list[int], links: list[tuple[int, int]]) -> list[list[int]]:
-    """``clients`` in groups joined by ``links`` (a ghost's source client and its client): the
-    connected components, each in the order of ``clients``, ordered by their first client."""
-    root = {c: c for c in clients}
-
-    def find(c: int) -> int:
-        while root[c] != c:
-            root[c] = root[root[c]]
-            c = root[c]
-        return c
-
-    for a, b in links:
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            root[rb] = ra
-    groups: dict[int, list[int]] = {}
-    for c in clients:
-        groups.setdefault(find(c), []).append(c)
-    return list(groups.values())
-
-
 def ghost_touches(pool, body: int, robot: int, pos, orn, tol: float) -> bool:
     """Whether ``body`` touches (within ``tol``) the ghost of ``robot`` from ``pool`` placed at (pos, orn):
     the exact check across clients, nothing stepped."""
