@@ -158,7 +158,6 @@ class ContactSensing:
         first = np.zeros(0, dtype=int)
         ghosts: list[tuple] = []
         use_global_each_step = mode == "physics-global"
-        last = self.substeps - 1
         if mode == "physics" or len(cids) > 1:
             pairs, first, ghosts = self._plan_period()
         if mode == "physics":
@@ -170,15 +169,24 @@ class ContactSensing:
         self._step_clients(ghosts, list(zip(first.tolist(), pairs)), seen, step0, use_global_each_step, polled)
         start = self._pos
         self._read_poses()
-        if mode == "control" or (polled and self._outside_candidate_bounds(start)):
+        self._finish_period(seen, start, polled)
+
+    def _finish_period(self, seen: dict[tuple[int, int], int], start: np.ndarray, polled: bool) -> None:
+        """After a period's physics steps, with the poses read (``start``: the poses before them):
+        the safety net when it is due, then the period's contacts from ``seen``."""
+        if self.settings.contact_polling == "control" or (polled and self._outside_candidate_bounds(start)):
             # one global query after the last step: every touching pair ("control"), or the
             # safety net for a robot that broke the assumptions behind the candidate pairs
-            self._poll_contacts(seen, step0 + last)
-            if len(cids) > 1:
-                self._check_across_clients(seen, step0 + last)
+            self._safety_net(seen, self._steps + self.substeps)
         self._steps += self.substeps
         h = 1.0 / self.physics_hz
         self._contacts = [Contact(t=s * h, i=i, j=j) for (i, j), s in sorted(seen.items())]
+
+    def _safety_net(self, seen: dict[tuple[int, int], int], step: int) -> None:
+        """One global query in every client, then the exact check of pairs across clients."""
+        self._poll_contacts(seen, step)
+        if len(self._cids) > 1:
+            self._check_across_clients(seen, step)
 
     def _step_clients(self, ghosts: list[tuple], pairs: list[tuple], seen: dict, step0: int,
                       use_global: bool, polled: bool) -> None:
@@ -192,8 +200,10 @@ class ContactSensing:
         placed = [(s0, src, body, cid, ghost, (com[r].tolist(), quat[r].tolist()) if s0 == 0 else None)
                   for s0, src, body, cid, ghost, r in ghosts]       # at step 0: the last period's poses
 
+        index = {cid: c for c, cid in enumerate(cids)}
+
         def poll_global(cid: int, step: int) -> list:
-            self._poll_contacts(seen, step, [cid])
+            self._poll_client(seen, step, index[cid])
             return []
 
         run = PeriodSteps({cid: cid for cid in cids}, placed,
@@ -242,21 +252,24 @@ class ContactSensing:
                              self._com_quat[j].tolist(), tol):
                 seen[(i, j)] = step
 
-    def _poll_contacts(self, seen: dict[tuple[int, int], int], step: int, only: list[int] | None = None) -> None:
-        """One global contact query per client (of ``only``, pybullet client ids, if given),
-        filtered to robot-robot (and robot-ghost) pairs."""
-        tol = self.settings.contact_tolerance
-        for c, cid in enumerate(self._cids):
-            if only is not None and cid not in only:
-                continue
-            pts = p.getContactPoints(physicsClientId=cid)
-            if not pts:
-                continue
-            def robot_of(body: int, index_of=self._index_of[c], ghost_of=self._ghosts[c].robot if self._ghosts else {}
-                         ) -> int:
-                i = int(index_of[body]) if body < len(index_of) else -1
-                return ghost_of.get(body, -1) if i < 0 else i
+    def _poll_contacts(self, seen: dict[tuple[int, int], int], step: int) -> None:
+        """One global contact query per client, filtered to robot-robot (and robot-ghost) pairs."""
+        for c in range(len(self._cids)):
+            self._poll_client(seen, step, c)
 
-            for key in touching_robots(pts, self._planes[c], tol, robot_of):
-                if seen.get(key, step) >= step:      # the first step it was seen at
-                    seen[key] = step
+    def _poll_client(self, seen: dict[tuple[int, int], int], step: int, c: int) -> None:
+        """One global contact query in client c (its index), filtered to robot-robot (and
+        robot-ghost) pairs; a pair keeps the first step it was seen at."""
+        pts = p.getContactPoints(physicsClientId=self._cids[c])
+        if not pts:
+            return
+        index_of, ghost_of = self._index_of[c], self._ghosts[c].robot if self._ghosts else {}
+        top = len(index_of)
+
+        def robot_of(body: int) -> int:
+            i = int(index_of[body]) if body < top else -1
+            return ghost_of.get(body, -1) if i < 0 else i
+
+        for key in touching_robots(pts, self._planes[c], self.settings.contact_tolerance, robot_of):
+            if seen.get(key, step) >= step:
+                seen[key] = step

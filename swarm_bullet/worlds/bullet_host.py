@@ -149,8 +149,10 @@ class RegionHost:
         sources = SourcePoses(ghosts + [(s0, self.where[r], r) for r, s0 in job["exports"]], job["substeps"])
         poll_global = None
         if job["global"]:
+            robot_at = self._robot_at()
+
             def poll_global(c: int, step: int) -> list[tuple[int, int]]:
-                return [(i, j) for i, j, _ in self.op_poll(step, [c])]
+                return [(i, j) for i, j, _ in self._poll_client(c, step, robot_at)]
 
         run = PeriodSteps(self.cid, ghosts, pairs, sources, get, job["tol"], job["step0"], poll_global)
         hits: list[tuple[int, int, int]] = []
@@ -164,21 +166,24 @@ class RegionHost:
         return hits
 
     # ------------------------------------------------------------------ contact safety net
-    def op_poll(self, step: int, only: list[int] | None = None) -> list[tuple[int, int, int]]:
-        """One global contact query per client (of ``only``, if given), as
-        `ContactSensing._poll_contacts`: (i, j, step)."""
-        tol = self.w.settings.contact_tolerance
-        robot_at = {(self.where[r], b): r for r, b in self.body.items()}
-        out = []
-        for c, cid in self.cid.items():
-            if only is not None and c not in only:
-                continue
-            def robot_of(body: int, c: int = c, ghost_of: dict = self.pools[c].robot) -> int:
-                return robot_at.get((c, body), ghost_of.get(body, -1))
+    def op_poll(self, step: int) -> list[tuple[int, int, int]]:
+        """One global contact query per client, as `ContactSensing._poll_contacts`: (i, j, step)."""
+        robot_at = self._robot_at()
+        return [hit for c in self.cid for hit in self._poll_client(c, step, robot_at)]
 
-            out += [(i, j, step) for i, j in touching_robots(p.getContactPoints(physicsClientId=cid),
-                                                             self.planes[c], tol, robot_of)]
-        return out
+    def _robot_at(self) -> dict[tuple[int, int], int]:
+        """(client, body) -> robot, for this worker's robots."""
+        return {(self.where[r], b): r for r, b in self.body.items()}
+
+    def _poll_client(self, c: int, step: int, robot_at: dict) -> list[tuple[int, int, int]]:
+        """One global contact query in client c, as `ContactSensing._poll_client`: (i, j, step)."""
+        ghost_of = self.pools[c].robot
+
+        def robot_of(body: int) -> int:
+            return robot_at.get((c, body), ghost_of.get(body, -1))
+
+        return [(i, j, step) for i, j in touching_robots(p.getContactPoints(physicsClientId=self.cid[c]),
+                                                         self.planes[c], self.w.settings.contact_tolerance, robot_of)]
 
     def op_cross(self, items) -> list[tuple[int, int]]:
         """Exact checks of pairs across clients (`ContactSensing._check_across_clients`): for each

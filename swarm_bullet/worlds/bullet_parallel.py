@@ -30,7 +30,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import Contact
 from .bullet import BulletWorld
 from .bullet_contacts import ghost_needs, prefer_global
 from .bullet_engine import p, yaw_quaternions
@@ -286,16 +285,13 @@ class ParallelBulletWorld(BulletWorld):
         start = self._pos
         self._take_states([r["state"] for r in replies])
         self._read_poses()
-        last = self._steps + self.substeps
-        if mode == "control" or (polled and self._outside_candidate_bounds(start)):
-            self._safety_net(seen, last)
-        self._steps += self.substeps
-        h = 1.0 / self.physics_hz
-        self._contacts = [Contact(t=s * h, i=a, j=b) for (a, b), s in sorted(seen.items())]
+        self._finish_period(seen, start, polled)
 
     def _safety_net(self, seen: dict[tuple[int, int], int], step: int) -> None:
         """One global query in every client, then the exact check of pairs across clients
-        (`ContactSensing._poll_contacts`, `_check_across_clients`)."""
+        (`ContactSensing._safety_net`, run in the workers)."""
+        if not self._parallel:
+            return super()._safety_net(seen, step)
         pool = self._pool
         for hits in pool.call_all("poll", [(step,)] * pool.count):
             for a, b, s in hits:
