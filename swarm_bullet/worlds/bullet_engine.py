@@ -109,7 +109,8 @@ class BulletSettings:
     handover_margin: float = rule(0.3, lo=0.0, hi=1000.0, help="m of hysteresis at region borders")
     # Worker processes that run the region clients (bullet_parallel): 1 runs them all in this
     # process. Each client makes the same pybullet calls in either case, so the results are
-    # bit-identical; ghosts and hand-overs are exchanged every physics step. Off by default: the
+    # bit-identical; hand-overs go with the period's message, and the poses ghosts need are exchanged
+    # between the rounds of the step schedule (bullet_schedule.round_schedule). Off by default: the
     # speed-up needs free cores (docs/physics.md). Not with the GUI (one client, in this process).
     workers: int = rule(1, lo=1, hi=64, help="processes that run the region clients (1: this one)")
     # "physics": every physics step (pairs near enough to touch, by pair queries; everything at the
@@ -144,9 +145,8 @@ def connect_direct() -> int:
 
     pybullet's DIRECT clients convert every collision shape into visual data for their built-in
     software renderer (TinyRenderer), used only by ``getCameraImage``, which this world never
-    calls: a plane's conversion took 7 ms and a robot's about 1.3 ms of its 1.6 ms ``loadURDF``
-    (CPU, measured). Unloading the renderer plugin leaves the physics as it is (the golden
-    scenarios reproduce bit for bit) and makes loading about 5 times faster.
+    calls; that conversion is most of a robot's ``loadURDF`` (docs/physics.md, "Loading"). Unloading
+    the renderer plugin leaves the physics as it is (the golden scenarios reproduce bit for bit).
     """
     with quiet_stdout():      # connect() prints pybullet's build time to stdout
         cid = p.connect(p.DIRECT)
