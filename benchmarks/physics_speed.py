@@ -111,30 +111,42 @@ def run_speed(n: int, sim_seconds: float, profile: str, settings: BulletSettings
 
 
 def loading(ns, profile: str, options: dict, repeat: int) -> list[dict]:
-    """CPU time to make a fresh world and load n robots (``BulletWorld(...)`` + ``reset``), and of a
-    second ``reset`` of the same world; per robot, the median of ``repeat`` runs."""
+    """CPU ms per robot to make a world and load n robots (``BulletWorld(...)`` + ``reset``): "fresh"
+    with the idle clients earlier worlds left (as any world after the first in a process), "new"
+    with new clients only (as the first world of a process); "again": a second ``reset`` of the same
+    world; "close": ``close()``. The median of ``repeat`` runs each."""
+    from swarm_bullet.worlds.bullet_engine import close_idle_clients
+
     prof = robot_profile(profile)
     rows = []
-    print(f"{'n':>5} {'fresh ms/robot':>15} {'again ms/robot':>15} {'clients':>8}")
+    print(f"{'n':>5} {'fresh ms/robot':>15} {'new clients':>12} {'again ms/robot':>15} {'close':>7} {'clients':>8}")
     for n in ns:
-        fresh, again = [], []
+        times: dict[str, list[float]] = {"fresh": [], "new": [], "again": [], "close": []}
+        pos, head = grid(n, 0.9), np.zeros(n)
         for _ in range(max(1, repeat)):
-            pos, head = grid(n, 0.9), np.zeros(n)
-            c0 = time.process_time()
-            world = BulletWorld(prof, dt=0.1, **options)
-            try:
-                world.reset(pos, head)
-                c1 = time.process_time()
-                world.reset(pos, head)
-                c2 = time.process_time()
-                clients = len(world._cids)
-            finally:
-                world.close()
-            fresh.append(1e3 * (c1 - c0) / n)
-            again.append(1e3 * (c2 - c1) / n)
-        row = {"n": n, "fresh_ms_per_robot": float(np.median(fresh)), "again_ms_per_robot": float(np.median(again)),
-               "clients": clients}
-        print(f"{n:>5} {row['fresh_ms_per_robot']:>15.3f} {row['again_ms_per_robot']:>15.3f} {clients:>8}", flush=True)
+            for kind in ("new", "fresh"):
+                if kind == "new":
+                    close_idle_clients()
+                c0 = time.process_time()
+                world = BulletWorld(prof, dt=0.1, **options)
+                try:
+                    world.reset(pos, head)
+                    c1 = time.process_time()
+                    times[kind].append(1e3 * (c1 - c0) / n)
+                    if kind == "fresh":
+                        world.reset(pos, head)
+                        times["again"].append(1e3 * (time.process_time() - c1) / n)
+                    clients = len(world._cids)
+                finally:
+                    c2 = time.process_time()
+                    world.close()
+                    if kind == "fresh":
+                        times["close"].append(1e3 * (time.process_time() - c2) / n)
+        med = {k: float(np.median(v)) for k, v in times.items()}
+        row = {"n": n, "fresh_ms_per_robot": med["fresh"], "new_clients_ms_per_robot": med["new"],
+               "again_ms_per_robot": med["again"], "close_ms_per_robot": med["close"], "clients": clients}
+        print(f"{n:>5} {med['fresh']:>15.3f} {med['new']:>12.3f} {med['again']:>15.3f} {med['close']:>7.3f} "
+              f"{clients:>8}", flush=True)
         rows.append(row)
     return rows
 

@@ -18,6 +18,7 @@ from swarm_bullet.data import data_dir
 from swarm_bullet.errors import InputError
 from swarm_bullet.robots import ROBOT_PROFILES
 from swarm_bullet.worlds.bullet import BulletSettings, BulletWorld
+from swarm_bullet.worlds.bullet_engine import close_idle_clients
 
 PROFILES = list(ROBOT_PROFILES.values())
 URDFS = sorted(data_dir("urdf").glob("*.urdf"))
@@ -310,6 +311,9 @@ def test_bad_inputs_and_close():
         w.step(np.full((2, 2), np.nan))
     cid = w.client
     w.close()
+    # a closed world's DIRECT client is emptied and kept for the next world, or disconnected
+    assert p.getConnectionInfo(cid)["isConnected"] == 0 or p.getNumBodies(physicsClientId=cid) == 0
+    close_idle_clients()
     assert p.getConnectionInfo(cid)["isConnected"] == 0
     with pytest.raises(RuntimeError):
         w.step(np.zeros((2, 2)))

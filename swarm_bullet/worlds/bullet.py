@@ -65,7 +65,8 @@ from .bullet_engine import (
     GROUND,
     BulletSettings,
     add_island_anchor,
-    connect_direct,
+    open_direct,
+    release_direct,
     hold_anchors,
     inertial_frame,
     island_groups,
@@ -157,12 +158,14 @@ class BulletWorld(ContactSensing):
             if self.client >= 0:
                 # a clean view: no side panels; the camera is framed on the robots at reset
                 p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=self.client)
+            empty = False
         else:
-            self.client = connect_direct()
+            self.client, empty = open_direct()
         if self.client < 0:
             raise RuntimeError("could not connect to pybullet")
         self._closed = False
         self._cids = [self.client]             # one pybullet client per region (bullet_regions)
+        self._empty = {self.client} if empty else set()   # clients known to hold nothing yet
         self._clear_state()
 
     def _clear_state(self) -> None:
@@ -205,7 +208,10 @@ class BulletWorld(ContactSensing):
     # ------------------------------------------------------------------ setup
     def _setup_engine(self, cid: int) -> int:
         """Empty client ``cid``: gravity, the engine settings and the ground plane (returned)."""
-        p.resetSimulation(physicsClientId=cid)
+        if cid in self._empty:      # new, or emptied when a world released it: nothing to reset
+            self._empty.discard(cid)
+        else:
+            p.resetSimulation(physicsClientId=cid)
         p.setGravity(0, 0, -9.81, physicsClientId=cid)
         p.setPhysicsEngineParameter(
             fixedTimeStep=1.0 / self.physics_hz,
@@ -281,14 +287,18 @@ class BulletWorld(ContactSensing):
         return links
 
     def _use_clients(self, k: int) -> None:
-        """Connect (or disconnect) DIRECT clients so that there are k; client 0 is the first one."""
+        """Open (or release) DIRECT clients so that there are k; client 0 is the first one."""
         while len(self._cids) < k:
-            cid = connect_direct()
+            cid, empty = open_direct()
             if cid < 0:
                 raise RuntimeError("could not connect to pybullet")
             self._cids.append(cid)
+            if empty:
+                self._empty.add(cid)
         while len(self._cids) > k:
-            p.disconnect(physicsClientId=self._cids.pop())
+            cid = self._cids.pop()
+            self._empty.discard(cid)
+            release_direct(cid)
 
     @staticmethod
     def _checked_start(positions, headings) -> tuple[np.ndarray, np.ndarray]:
@@ -640,12 +650,15 @@ class BulletWorld(ContactSensing):
     def close(self) -> None:
         if not self._closed:
             self._closed = True
-            for cid in self._cids:
-                try:
-                    with quiet_stdout():   # the GUI prints its shutdown to stdout
-                        p.disconnect(physicsClientId=cid)
-                except p.error:
-                    pass
+            if not self.gui:     # DIRECT clients are kept for the next world (bullet_engine.release_direct)
+                for cid in self._cids:
+                    release_direct(cid)
+                return
+            try:
+                with quiet_stdout():   # the GUI prints its shutdown to stdout
+                    p.disconnect(physicsClientId=self.client)
+            except p.error:
+                pass
 
     def _check_open(self) -> None:
         if self._closed:

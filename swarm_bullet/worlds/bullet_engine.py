@@ -157,6 +157,57 @@ def connect_direct() -> int:
     return cid
 
 
+# DIRECT clients that closed worlds left, each emptied by resetSimulation, for the next world of
+# this process. A new client costs 12-15 ms (pybullet allocates and fills about 25 MB of pools per
+# client, fresh pages from the kernel) and an idle one keeps that memory, so at most IDLE_CLIENTS
+# are kept: enough for the worlds that a connect would cost most per robot (docs/physics.md, "Loading").
+IDLE_CLIENTS = 4
+_idle: list[int] = []
+
+
+def open_direct() -> tuple[int, bool]:
+    """(a DIRECT client, whether it is known to be empty): an idle client a closed world left
+    (`release_direct`), else a new one (`connect_direct`; -1 if none could be made).
+
+    An idle client is taken only while it is still connected and holds no body: code that calls
+    pybullet without a client id talks to client 0, which may be an idle one; such a client is left
+    to that code and dropped from the idle list.
+    """
+    while _idle:
+        cid = _idle.pop()
+        try:
+            if p.isConnected(physicsClientId=cid) and p.getNumBodies(physicsClientId=cid) == 0:
+                return cid, True
+        except p.error:
+            pass
+    cid = connect_direct()
+    return cid, cid >= 0
+
+
+def release_direct(cid: int) -> None:
+    """Hand a world's DIRECT client back: emptied (resetSimulation) and kept for the next world,
+    up to IDLE_CLIENTS of them, else disconnected. The next world sets gravity and every engine
+    parameter it uses again (`BulletWorld._setup_engine`), as after any reset."""
+    try:
+        if len(_idle) < IDLE_CLIENTS and cid not in _idle and p.isConnected(physicsClientId=cid):
+            p.resetSimulation(physicsClientId=cid)
+            _idle.append(cid)
+        else:
+            p.disconnect(physicsClientId=cid)
+    except p.error:
+        pass
+
+
+def close_idle_clients() -> None:
+    """Disconnect every idle client (`release_direct`), releasing their memory."""
+    while _idle:
+        cid = _idle.pop()
+        try:
+            p.disconnect(physicsClientId=cid)
+        except p.error:
+            pass
+
+
 def physics_substeps(physics_hz: float, dt: float, where: str = "bullet.physics_hz") -> int:
     """Physics steps per control period: dt must be a whole number of them, and at most
     budgets.limit("max_physics_steps_per_period")."""

@@ -38,6 +38,8 @@ def round_schedule(clients: list[int], links: list[tuple[int, int, int]], subste
     stalls, and after round t every client has taken at least t + 1 steps (the clients with the
     fewest steps may always take their next one), so there are at most ``substeps`` rounds.
     """
+    if not links:      # nothing ties the clients: each takes its whole period in turn (the greedy order)
+        return [[(c, k) for c in clients for k in range(substeps)]]
     first: dict[tuple[int, int], int] = {}      # (a, b): the first step a needs b's poses at
     for a, b, s0 in links:
         s0 = max(int(s0), 1)
