@@ -188,7 +188,7 @@ def limit_closing(
     r_body: float, v_max: float, dt: float, margin: float = 0.95, clearance: float = 0.01,
     braking: np.ndarray | None = None, turn_floor: float = 0.25,
     deceleration: float | None = None, yaw_rate: np.ndarray | None = None,
-    tree: cKDTree | None = None,
+    tree: cKDTree | None = None, wobble: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(U5) the paper's collision bound (17), applied to the motion a unicycle really makes.
 
@@ -214,6 +214,12 @@ def limit_closing(
     face), but a real robot's footprint wobbles when it spins fast, so the turn is slowed too.
     `clearance` absorbs the wheels' lag. `tree`: a `cKDTree` on `positions` to reuse, if the caller
     has one.
+
+    `wobble` (m, default 0): a wheeled robot that spins does not turn about its footprint exactly;
+    its wheels slip and the footprint moves along the heading, either way, at up to `wobble` m/s per
+    rad/s of yaw rate (paper-sim robot in pybullet: up to 0.17 m/s while spinning at 10 rad/s,
+    docs/physics.md). With `wobble` > 0, c also counts wobble max(|omega|, |yaw_rate|) toward j, so
+    a spin in place near a neighbour is slowed like a drive toward it.
     """
     v = np.asarray(v, dtype=float)
     omega = np.asarray(omega, dtype=float)
@@ -237,7 +243,7 @@ def limit_closing(
     d = np.sqrt(ox * ox + oy * oy)
     d_safe = np.maximum(d, 1e-12)
     ux, uy = ox / d_safe, oy / d_safe
-    closing = _worst_closing(v, omega, headings, yaw_rate, dt, i, ux, uy)
+    closing = _worst_closing(v, omega, headings, yaw_rate, dt, i, ux, uy, wobble)
     k_i = np.maximum(cx[i] * ux + cy[i] * uy, 0.0)
     k_j = np.maximum(-(cx[j] * ux + cy[j] * uy), 0.0)
     allowed = _allowed_closing(d, k_i, k_j, r_body + clearance, margin, dt, deceleration)
@@ -248,9 +254,10 @@ def limit_closing(
 
 
 def _worst_closing(v: np.ndarray, omega: np.ndarray, headings: np.ndarray, yaw_rate: np.ndarray | None,
-                   dt: float, i: np.ndarray, ux: np.ndarray, uy: np.ndarray) -> np.ndarray:
+                   dt: float, i: np.ndarray, ux: np.ndarray, uy: np.ndarray, wobble: float = 0.0) -> np.ndarray:
     """(U5) c per pair (i, j): robot i's largest speed toward j (unit vector u_ij) while its heading
-    sweeps over the period from theta to theta + omega dt (and theta + yaw_rate dt)."""
+    sweeps over the period from theta to theta + omega dt (and theta + yaw_rate dt); with `wobble`,
+    plus the footprint's slip along the heading, either way, of wobble times the spin."""
     # heading sweep over the period: [lo, lo + width]; direction of travel is theta (+ pi reversing)
     theta = np.asarray(headings, dtype=float)
     turn_lo = np.minimum(omega, 0.0)
@@ -265,7 +272,15 @@ def _worst_closing(v: np.ndarray, omega: np.ndarray, headings: np.ndarray, yaw_r
     wi = width[i]
     holds_u = np.mod(-alpha, 2.0 * np.pi) <= wi          # the sweep passes through u_ij itself
     best_cos = np.where(holds_u, 1.0, np.maximum(np.cos(alpha), np.cos(alpha + wi)))
-    return np.abs(v)[i] * best_cos                       # m/s toward j, worst case over the sweep
+    closing = np.abs(v)[i] * best_cos                    # m/s toward j, worst case over the sweep
+    if wobble > 0:
+        # the slip goes either way along the heading: the larger |cos| over the sweep
+        holds_back = np.mod(np.pi - alpha, 2.0 * np.pi) <= wi
+        any_cos = np.where(holds_u | holds_back, 1.0,
+                           np.maximum(np.abs(np.cos(alpha)), np.abs(np.cos(alpha + wi))))
+        spin = np.maximum(np.abs(omega), 0.0 if yaw_rate is None else np.abs(yaw_rate))
+        closing = closing + wobble * spin[i] * any_cos
+    return closing
 
 
 def _allowed_closing(d: np.ndarray, k_i: np.ndarray, k_j: np.ndarray, radius: float, margin: float,
@@ -286,6 +301,7 @@ def drive_commands(
     velocities: np.ndarray, headings: np.ndarray, positions: np.ndarray, params: UnicycleParams, *,
     r_body: float, dt: float, safety_limit: bool = True, planar_velocity: np.ndarray | None = None,
     yaw_rate: np.ndarray | None = None, deceleration: float | None = None, tree: cKDTree | None = None,
+    wobble: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Planar commands (n, 2) -> (v, omega, w_left, w_right), each (n,): (U1)-(U3), (U5), (U4).
 
@@ -293,6 +309,7 @@ def drive_commands(
     velocity `planar_velocity` (n, 2) m/s (its stopping displacement at `deceleration`, if both are
     given: a robot with mass) and yaw rate `yaw_rate` (n,) rad/s (the turn it is making carries on;
     None: no lag), then recompute the wheel speeds. `tree`: a cKDTree on `positions` to reuse.
+    `wobble`: the footprint's slip while spinning, m/s per rad/s (`limit_closing`).
     """
     v, omega, w_left, w_right = transform(velocities, headings, params)
     if not safety_limit:
@@ -303,6 +320,7 @@ def drive_commands(
         speed = np.linalg.norm(planar, axis=1)
         braking = planar * (speed / (2.0 * deceleration))[:, None]
     v, omega = limit_closing(v, omega, positions, headings, r_body=r_body, v_max=params.v_max, dt=dt,
-                             braking=braking, deceleration=deceleration, yaw_rate=yaw_rate, tree=tree)
+                             braking=braking, deceleration=deceleration, yaw_rate=yaw_rate, tree=tree,
+                             wobble=wobble)
     w_left, w_right = wheel_speeds(v, omega, params.wheel_radius, params.wheel_separation)
     return v, omega, w_left, w_right

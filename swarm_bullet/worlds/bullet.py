@@ -427,7 +427,7 @@ class BulletWorld(ContactSensing):
             f, self._head, self._pos, self.params, r_body=self.profile.r_body, dt=self.dt,
             safety_limit=self.settings.safety_limit, planar_velocity=None if foot is None else foot[:, :2],
             yaw_rate=None if ang is None else ang[:, 2], deceleration=self.settings.braking_deceleration,
-            tree=self._kdtree())
+            tree=self._kdtree(), wobble=self.settings.spin_wobble)
         if self.actuator_noise > 0:
             wl = wl * (1.0 + self._noise_rng.normal(0.0, self.actuator_noise, wl.shape))
             wr = wr * (1.0 + self._noise_rng.normal(0.0, self.actuator_noise, wr.shape))

@@ -82,8 +82,10 @@ def poll_pairs(active: list[tuple], tol: float) -> tuple[list[tuple[int, int]], 
     get = p.getContactPoints
     hits, keep = [], []
     for pair in active:
-        if any(pt[8] <= tol for pt in get(pair[2], pair[3], physicsClientId=pair[4])):
-            hits.append((pair[0], pair[1]))
+        for pt in get(pair[2], pair[3], physicsClientId=pair[4]):    # usually none: bodies apart
+            if pt[8] <= tol:
+                hits.append((pair[0], pair[1]))
+                break
         else:
             keep.append(pair)
     return hits, keep
@@ -122,6 +124,10 @@ class SourcePoses:
                 key = (cid, body, k + 1)
                 self._poses[key] = get(body, physicsClientId=cid)
                 self._log.append(key)
+
+    def wants_poses(self) -> bool:
+        """Whether any pose is to be recorded this period (no ghost: none)."""
+        return bool(self._wanted)
 
     def pose(self, src: int, body: int, k: int) -> tuple:
         return self._poses[(src, body, k)]
@@ -172,6 +178,7 @@ class PeriodSteps:
         cids, ghosts, placed, next_ghost = self.cids, self.ghosts, self.placed, self.next_ghost
         pairs, active, next_pair = self.pairs, self.active, self.next_pair
         hits: list[tuple[int, int, int]] = []
+        record = sources.wants_poses()
         for c, k in order:
             cid, todo, here = cids[c], ghosts[c], placed[c]
             while next_ghost[c] < len(todo) and todo[next_ghost[c]][0] <= k:
@@ -180,7 +187,8 @@ class PeriodSteps:
             for _, src, body, _, ghost, start in here:
                 reset(ghost, *(start if k == 0 else sources.pose(src, body, k)), physicsClientId=cid)
             step_sim(physicsClientId=cid)
-            sources.after_step(c, k, get)
+            if record:
+                sources.after_step(c, k, get)
             if poll_global is not None:
                 hits += [(i, j, step0 + k) for i, j in poll_global(c, step0 + k)]
                 continue
