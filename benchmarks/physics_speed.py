@@ -5,6 +5,7 @@
     python benchmarks/physics_speed.py --n 200 --profile paper-sim --polling control
     python benchmarks/physics_speed.py --repeat 5 --baseline /tmp/old   # A/B against another checkout
     python benchmarks/physics_speed.py --formation --n 10 350 1000 --baseline /tmp/old --no-tracking
+    python benchmarks/physics_speed.py --formation --n 10 --repeat 8 --baseline /tmp/old --split
     python benchmarks/physics_speed.py --loading --n 10 100 1000 --repeat 3 --profile paper-sim
     python benchmarks/physics_speed.py --step-order 12 84 --repeat 5
 
@@ -25,7 +26,9 @@ Fig. 5 star scenario (paper-sim robot, start "around") in the bullet world with 
 T2 simulated seconds (``--timeouts T1 T2``). The clock is read after every world step: cost = CPU
 s of this process from the first step at or after T1 to the last step, over the simulated time
 between them, so loading, the first steps and the run's final metrics are left out; RTF =
-1 / cost. With ``--baseline`` both trees run the same scenario alternately. ``--versus KEY=VALUE``
+1 / cost. With ``--baseline`` both trees run the same scenario alternately. ``--split`` also
+prints each tree's CPU ms per control period in ``stepSimulation``, in the rest of the world's
+step and outside it (the controller and the runner). ``--versus KEY=VALUE``
 (repeatable) instead compares this tree's options with and without those keys, alternately, by
 wall-clock time, and checks that both give the same run (final M1, contacts, min pair distance):
 
@@ -196,28 +199,46 @@ def _scenario_api(impl_pkg):
 
 
 @contextmanager
-def step_clock(world_cls, mark: float):
+def step_clock(world_cls, mark: float, split: bool = False):
     """Record (simulated time, CPU s) after the first world step at or after `mark` and after the
-    last one, while the block runs (wraps ``world_cls.step``)."""
-    orig = world_cls.step
-    rec: dict = {}
+    last one, while the block runs (wraps ``world_cls.step``). With `split`, also the CPU s spent
+    in the world's steps and in pybullet's ``stepSimulation`` (keys "step", "physics"), summed
+    from the steps after the first one at `mark` (wraps both)."""
+    import pybullet
+
+    orig, orig_sim = world_cls.step, pybullet.stepSimulation
+    rec: dict = {"step": 0.0, "physics": 0.0}
+    inside = {"physics": 0.0}
+
+    def timed_sim(*args, **kwargs):
+        c0 = time.process_time()
+        out = orig_sim(*args, **kwargs)
+        inside["physics"] += time.process_time() - c0
+        return out
 
     def step(self, velocities):
+        c_in, p_in = time.process_time(), inside["physics"]
         orig(self, velocities)
         t, c, w = self.time, time.process_time(), time.perf_counter()
-        if "t0" not in rec and t >= mark - 1e-9:
+        if "t0" in rec:
+            rec["step"] += c - c_in
+            rec["physics"] += inside["physics"] - p_in
+        elif t >= mark - 1e-9:
             rec["t0"], rec["c0"], rec["w0"] = t, c, w
         rec["t1"], rec["c1"], rec["w1"] = t, c, w
 
     world_cls.step = step
+    if split:
+        pybullet.stepSimulation = timed_sim
     try:
         yield rec
     finally:
         world_cls.step = orig
+        pybullet.stepSimulation = orig_sim
 
 
 def formation_run(n: int, timeout: float, impl_pkg=None, shape: str = "star", seed: int = 0,
-                  options: dict | None = None, mark: float = 0.0) -> dict:
+                  options: dict | None = None, mark: float = 0.0, split: bool = False) -> dict:
     """One formation run through run_scenario in the bullet world: wall time, simulated time,
     contacts, and the CPU cost per simulated second of the steps from `mark` on."""
     from dataclasses import replace
@@ -230,16 +251,20 @@ def formation_run(n: int, timeout: float, impl_pkg=None, shape: str = "star", se
     sc = replace(sc, world="bullet", n=n, stages=(stage,), record_every=1e9,
                  bullet=dict(options or {}), name=f"speed-{shape}-{n}")
     t0, c0 = time.perf_counter(), time.process_time()
-    with step_clock(world_cls, mark) as clock:
+    with step_clock(world_cls, mark, split) as clock:
         summary, _ = run(sc, progress=False)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     st = summary["stages"][0]
     span = clock.get("t1", 0.0) - clock.get("t0", 0.0)
     cost = (clock["c1"] - clock["c0"]) / span if span > 0 else float("nan")
     wall_cost = (clock["w1"] - clock["w0"]) / span if span > 0 else float("nan")
-    return {"wall_s": wall, "cpu_s": cpu, "sim_s": st["sim_time_s"], "contacts": st["robot_contacts"],
-            "converged": st["converged"], "cost": cost, "wall_cost": wall_cost, "span_s": span,
-            "final_m1": st["final_m1"], "min_pair_distance": st["min_pair_distance_m"]}
+    out = {"wall_s": wall, "cpu_s": cpu, "sim_s": st["sim_time_s"], "contacts": st["robot_contacts"],
+           "converged": st["converged"], "cost": cost, "wall_cost": wall_cost, "span_s": span,
+           "final_m1": st["final_m1"], "min_pair_distance": st["min_pair_distance_m"]}
+    if split and span > 0:      # CPU s per simulated s: stepSimulation, the rest of world.step, the rest
+        out["split"] = {"physics": clock["physics"] / span, "world": (clock["step"] - clock["physics"]) / span,
+                        "outside": cost - clock["step"] / span}
+    return out
 
 
 def versus_speed(ns, timeouts, repeat, options, versus) -> list[dict]:
@@ -272,8 +297,10 @@ def versus_speed(ns, timeouts, repeat, options, versus) -> list[dict]:
     return rows
 
 
-def formation_speed(ns, timeouts, repeat, base_pkg, options) -> list[dict]:
-    """Cost per simulated second of a formation run, from the steps between the two timeouts."""
+def formation_speed(ns, timeouts, repeat, base_pkg, options, split: bool = False) -> list[dict]:
+    """Cost per simulated second of a formation run, from the steps between the two timeouts; with
+    `split`, each tree's CPU ms per control period in stepSimulation, the rest of the world's step,
+    and outside it (the controller, the runner), medians."""
     t1, t2 = timeouts
     rows = []
     print(f"formation runs (star, paper-sim, start around), stage timeout {t2:g} s, timed from {t1:g} s")
@@ -286,9 +313,9 @@ def formation_speed(ns, timeouts, repeat, base_pkg, options) -> list[dict]:
         mine, theirs = [], []
         for _ in range(max(1, repeat)):
             for impl, out in ((base_pkg, theirs), (None, mine)) if base_pkg else ((None, mine),):
-                b = formation_run(n, t2, impl, options=options if impl is None else None, mark=t1)
+                b = formation_run(n, t2, impl, options=options if impl is None else None, mark=t1, split=split)
                 out.append({"cost": b["cost"], "setup_s": b["cpu_s"] - b["cost"] * b["span_s"],
-                            "contacts": b["contacts"], "converged": b["converged"]})
+                            "contacts": b["contacts"], "converged": b["converged"], "split": b.get("split")})
         cost = float(np.median([r["cost"] for r in mine]))
         row = {"n": n, "cost_s_per_sim_s": cost, "rtf": 1.0 / cost, "cost_per_robot_ms": 1e3 * cost / n,
                "setup_s": float(np.median([r["setup_s"] for r in mine])),
@@ -303,6 +330,13 @@ def formation_speed(ns, timeouts, repeat, base_pkg, options) -> list[dict]:
             extra = f"  {bcost:>12.3f}   x{np.median(ratios):.2f}"
         print(f"{n:>5} {cost:>12.3f} {1 / cost:>6.2f}x {1e3 * cost / n:>14.2f} {row['setup_s']:>8.2f} "
               f"{row['contacts']:>8}{extra}", flush=True)
+        if split:
+            for label, runs in (("this", mine), ("baseline", theirs)) if base_pkg else (("this", mine),):
+                # CPU s per simulated s -> ms per control period of fig5_star.toml's dt = 0.1 s
+                ms = {k: float(np.median([r["split"][k] for r in runs])) * 1e3 * 0.1 for k in ("physics", "world", "outside")}
+                row.setdefault("split_ms_per_period", {})[label] = ms
+                print(f"      {label}: ms per control period: stepSimulation {ms['physics']:.3f}, rest of the world's step "
+                      f"{ms['world']:.3f}, outside it {ms['outside']:.3f}", flush=True)
         rows.append(row)
     return rows
 
@@ -371,7 +405,7 @@ def other_mode(args, options: dict, versus: dict) -> int:
     if versus:
         rows = versus_speed(ns, timeouts, args.repeat, options, versus)
     else:
-        rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options)
+        rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options, args.split)
     try:
         load = list(os.getloadavg())
     except OSError:
@@ -397,6 +431,8 @@ def make_parser() -> argparse.ArgumentParser:
     ap.add_argument("--formation", action="store_true",
                     help="time real formation runs (run_scenario), loading taken out by two timeouts")
     ap.add_argument("--timeouts", type=float, nargs=2, default=[1.0, 4.0], metavar=("T1", "T2"))
+    ap.add_argument("--split", action="store_true",
+                    help="with --formation: CPU ms per control period in stepSimulation, the world's step, the rest")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a BulletSettings option for this tree's world (repeatable), e.g. solver_batch=256")
     ap.add_argument("--step-order", type=int, nargs=2, metavar=("CLIENTS", "ROBOTS"),
