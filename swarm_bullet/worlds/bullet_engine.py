@@ -122,6 +122,9 @@ class BulletSettings:
     # m/s^2 assumed by U5 for stopping distances. Measured (paper-sim, wheels set to 0 from a
     # steady state): 7.4-7.5 straight from 1-2 m/s, 9 from an arc, 4.8 from a fast spin.
     braking_deceleration: float = rule(4.9, lo=0.0, lo_open=True, hi=1000.0, help="m/s^2 assumed by U5")
+    # A spinning robot's footprint slips along its heading (paper-sim: up to 0.17 m/s at 10 rad/s);
+    # U5 counts that much closing per rad/s of spin (diff_drive.limit_closing). 0: U5 as before.
+    spin_wobble: float = rule(0.0, lo=0.0, hi=1.0, help="m/s of footprint slip per rad/s of spin assumed by U5")
     contact_tolerance: float = rule(1e-4, lo=0.0, hi=0.1, help="m; a pair touches at this distance or less")
     # Contact processing threshold of the robot bodies (m): body-body contact points closer than
     # this enter the solver before they touch (speculative contacts). None: 1.5 v_max /
@@ -155,6 +158,57 @@ def connect_direct() -> int:
             if renderer >= 0:
                 p.unloadPlugin(renderer, physicsClientId=cid)
     return cid
+
+
+# DIRECT clients that closed worlds left, each emptied by resetSimulation, for the next world of
+# this process. A new client costs 12-15 ms (pybullet allocates and fills about 25 MB of pools per
+# client, fresh pages from the kernel) and an idle one keeps that memory, so at most IDLE_CLIENTS
+# are kept: enough for the worlds that a connect would cost most per robot (docs/physics.md, "Loading").
+IDLE_CLIENTS = 4
+_idle: list[int] = []
+
+
+def open_direct() -> tuple[int, bool]:
+    """(a DIRECT client, whether it is known to be empty): an idle client a closed world left
+    (`release_direct`), else a new one (`connect_direct`; -1 if none could be made).
+
+    An idle client is taken only while it is still connected and holds no body: code that calls
+    pybullet without a client id talks to client 0, which may be an idle one; such a client is left
+    to that code and dropped from the idle list.
+    """
+    while _idle:
+        cid = _idle.pop()
+        try:
+            if p.isConnected(physicsClientId=cid) and p.getNumBodies(physicsClientId=cid) == 0:
+                return cid, True
+        except p.error:
+            pass
+    cid = connect_direct()
+    return cid, cid >= 0
+
+
+def release_direct(cid: int) -> None:
+    """Hand a world's DIRECT client back: emptied (resetSimulation) and kept for the next world,
+    up to IDLE_CLIENTS of them, else disconnected. The next world sets gravity and every engine
+    parameter it uses again (`BulletWorld._setup_engine`), as after any reset."""
+    try:
+        if len(_idle) < IDLE_CLIENTS and cid not in _idle and p.isConnected(physicsClientId=cid):
+            p.resetSimulation(physicsClientId=cid)
+            _idle.append(cid)
+        else:
+            p.disconnect(physicsClientId=cid)
+    except p.error:
+        pass
+
+
+def close_idle_clients() -> None:
+    """Disconnect every idle client (`release_direct`), releasing their memory."""
+    while _idle:
+        cid = _idle.pop()
+        try:
+            p.disconnect(physicsClientId=cid)
+        except p.error:
+            pass
 
 
 def physics_substeps(physics_hz: float, dt: float, where: str = "bullet.physics_hz") -> int:
