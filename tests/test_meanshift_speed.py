@@ -1,6 +1,7 @@
 """The shortcuts that keep the mean-shift step cheap give the same answers as the plain computations
 they stand for: the table helpers against numpy / cKDTree, nearest_holder with and without its
-nearest-neighbour filter, and whole runs with the "beyond doubt the nearest robot" marks turned off."""
+nearest-neighbour filter and against the "beyond doubt (not) the nearest robot" marks, and whole runs with
+those marks turned off."""
 
 from __future__ import annotations
 
@@ -28,13 +29,6 @@ def _scene(seed: int, n: int = 60, m: int = 70, ties: bool = False):
     return P, Q
 
 
-def test_unique_index_matches_numpy_unique():
-    values = np.random.default_rng(0).integers(0, 50, 300)
-    unique, row = tables.unique_index(values, 50)
-    ref_unique, ref_row = np.unique(values, return_inverse=True)
-    assert unique.tolist() == ref_unique.tolist() and row.tolist() == ref_row.tolist()
-
-
 @pytest.mark.parametrize("within", [0.6, 1.7, 2.5])
 def test_nearest_target_matches_the_tree_query(within):
     p = ms.MeanShiftParams()
@@ -45,6 +39,9 @@ def test_nearest_target_matches_the_tree_query(within):
         sensed = tables.SensedTargets(ri, tk, td, p.r_s, tree)
         robots = np.arange(0, len(P), 3)
         dist, target, pair = tables.nearest_target(sensed, P, robots, len(P), within)
+        others = np.setdiff1d(np.arange(len(P)), robots)                   # not asked about: none
+        assert np.all(np.isinf(dist[others])) and np.all(target[others] == -1) and np.all(pair[others] == -1)
+        dist, target, pair = dist[robots], target[robots], pair[robots]
         ref_d, ref_k = tree.query(P[robots])
         near = ref_d <= within
         assert np.array_equal(dist[near], ref_d[near]) and np.array_equal(target[near], ref_k[near])
@@ -54,7 +51,7 @@ def test_nearest_target_matches_the_tree_query(within):
 
 
 @pytest.mark.parametrize("ties", [False, True])
-def test_nearest_holder_filter_and_sole_marks_agree_with_the_full_check(ties):
+def test_nearest_holder_filter_and_holder_marks_agree_with_the_full_check(ties):
     p = ms.MeanShiftParams()
     for seed in range(6):
         P, Q = _scene(seed, ties=ties)
@@ -65,14 +62,15 @@ def test_nearest_holder_filter_and_sole_marks_agree_with_the_full_check(ties):
         order = np.lexsort((td, ri))[first]
         full = ms.nearest_holder(nb, P, Q, ri[order], tk[order], td[order], n)
         assert np.array_equal(ms.nearest_holder(nb, P, Q, ri[order], tk[order], td[order], n, clear), full)
-        _, _, sole = dens.local_density(P, ri, tk, td, n, p, with_occupancy=False, saturate=True, with_sole=True)
+        _, _, marks = dens.local_density(P, ri, tk, td, n, p, with_occupancy=False, saturate=True, with_holder=True)
         every = np.arange(len(ri))
         holder = np.array([ms.nearest_holder(nb, P, Q, ri[e:e + 1], tk[e:e + 1], td[e:e + 1], n)[0] for e in every])
-        assert np.all(holder[sole])                                         # a mark is never wrong ...
-        assert sole.sum() > 0.5 * holder.sum()                              # ... and it spares most checks
+        assert np.all(holder[marks == 1]) and not np.any(holder[marks == -1])   # a mark is never wrong ...
+        assert (marks == 1).sum() > 0.5 * holder.sum()                      # ... and they spare most checks
+        assert (marks == -1).sum() > 0.5 * (~holder).sum()
     if ties:                                                                # mirrored robots: neither is marked
         tie = (tk == 0) & np.isin(ri, [0, 1])
-        assert not sole[tie].any()
+        assert not marks[tie].any()
 
 
 def _run(shape: str, n: int, steps: int, overrides: dict) -> list[np.ndarray]:
@@ -88,8 +86,8 @@ def _run(shape: str, n: int, steps: int, overrides: dict) -> list[np.ndarray]:
     return out
 
 
-def test_runs_are_the_same_without_the_sole_marks(monkeypatch):
+def test_runs_are_the_same_without_the_holder_marks(monkeypatch):
     with_marks = _run("dna", 60, 120, {})
-    monkeypatch.setattr(dens, "sole_nearest", lambda order, *_: np.zeros(len(order), bool))
+    monkeypatch.setattr(dens, "holder_marks", lambda order, *_: np.zeros(len(order), np.int8))
     without = _run("dna", 60, 120, {})
     assert all(np.array_equal(a, b, equal_nan=a.dtype.kind == "f") for a, b in zip(with_marks, without))

@@ -462,6 +462,7 @@ def guidance_velocity(P: np.ndarray, Q: np.ndarray, outside: np.ndarray, target_
     """Eqs. (12)-(13): a robot that sees no target (`outside`) heads for the nearest one of Q at kappa_a."""
     guidance = np.zeros((len(P), 2))
     if outside.any():
+        outside = outside.nonzero()[0]
         P_out = P[outside]
         _, nearest = target_tree.query(P_out)
         to_target = Q[nearest] - P_out
@@ -478,38 +479,40 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     if len(state.target_tree.data) != len(Q):                              # spare_targets: the law's own Q
         Q = state.target_tree.data
     n = len(P)
-    active = np.ones(n, bool) if sensed.active is None else np.asarray(sensed.active, bool)
-    failed = p.capture_past_failed and sensed.active is not None and not active.all()   # a neighbour may be dead
+    active = None if sensed.active is None else np.asarray(sensed.active, bool)   # None: every robot works
+    failed = p.capture_past_failed and active is not None and not active.all()    # a neighbour may be dead
 
     nb, ri, tk, td, _ = sense(P, state.target_tree, p)                        # N_i and Q_i
     heard = heard_pairs(nb, sensed.comm_range)
-    density, occupied, *sole = local_density(P, ri, tk, td, n, p, with_occupancy=p.blocked_rule == "occupied",
-                                             saturate=True, with_sole=p.capture_unique)   # (4)-(6)
-    sole = sole[0] if sole else None                                        # i beyond doubt nearest q_k
-    sensed_targets = SensedTargets(ri, tk, td, p.r_s, state.target_tree, sole)
+    density, occupied, *holder = local_density(P, ri, tk, td, n, p, with_occupancy=p.blocked_rule == "occupied",
+                                               saturate=True, with_holder=p.capture_unique)   # (4)-(6)
+    holder = holder[0] if holder else None                                  # is i the nearest robot to q_k?
+    sensed_targets = SensedTargets(ri, tk, td, p.r_s, state.target_tree, holder)
     if p.target_margin > 0:                                                 # Q_i: targets within r_s - margin
         in_q = td <= p.r_s - p.target_margin
         ri, tk, td, density = ri[in_q], tk[in_q], td[in_q], density[in_q]
         occupied = None if occupied is None else occupied[in_q]
-        sole = None if sole is None else sole[in_q]
-    has_targets = np.bincount(ri, minlength=n) > 0                          # |Q_i| != 0
+        holder = None if holder is None else holder[in_q]
+    has_targets = np.zeros(n, bool)
+    has_targets[ri] = True                                                  # |Q_i| != 0
     blocked = None                                                          # "no-weight": decided with the weights
     if p.blocked_rule == "occupied":                                        # eq. (6), over every pair of Q_i
         blocked = has_targets & (np.bincount(ri, weights=(~occupied).astype(float), minlength=n) == 0)
     h_prev, (h_own, own_report) = state.hop_count, own_reads(state, p)    # the neighbours' h_j; i's own h_i
     h_prev_j, h_min, h_common = hop_counts(heard, h_prev, n, p,
                                            aged_by(state.hop_stamp, heard, sensed, p))  # (7)
-    live = live_pairs(P, Q, ri, tk, td, density, n, p, sole)
+    live = live_pairs(P, Q, ri, tk, td, density, n, p, holder)
     if failed:                                                              # a failed body's target is taken
         live = drop_covered_targets(live, P, Q, active, p.r_s, 2 * p.r_body + p.body_clearance)
     h_new, w, grad, gnorm, cos = roles_and_weights(P, heard, h_own, h_prev_j, h_min, h_common, live, blocked,
                                              has_targets, n, p)             # (7)-(10), (15)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
+    free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
     clear = group_min(nb.dist, nb.i, n, empty=np.inf) if p.capture_unique or p.capture_gain > 0 else None
     gain = capture_gains(nb, n, p, active if failed else None, clear)
     goal = np.full(n, -1, np.int64) if p.shift_commit else None
     capturing, shifting = capture_and_shift(live, w, gnorm, cos, mean_shift, h_own, state.spacing, gain, n, p,
-                                            P, Q, nb, goal, clear)
+                                            P, Q, nb, goal, clear, free)
     if p.shift_follow and p.shift_angle > 0 and p.capture:
         follow_shifts(P, Q, heard, nb, sensed_targets, state.shifting, grad, gnorm, capturing, shifting,
                       mean_shift, h_prev, state.spacing, gain, n, p, goal, h_own, clear)
@@ -519,15 +522,16 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     outside = ~has_targets
     guidance = guidance_velocity(P, Q, outside, state.target_tree, p)      # (12)-(13)
 
-    reports = VacancyReports(state.vacancy_hop, state.vacancy_at, state.vacancy_stamp, None)
-    escape = np.zeros((n, 2))
     if p.vacancy_speed > 0:
-        reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report)
+        reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report, free)
         stuck = (has_targets & ~positive) | (outside if p.vacancy_guidance else False)
         escape = vacancy_escape(P, reports, stuck, state, heard, n, p)
         if p.earshot_speed > 0 and sensed.comm_range is not None:
             waiting = has_targets & ~positive & ~np.isfinite(reports.at_z.real)
             escape += approach_unheard(P, Q, waiting, nb, sensed.comm_range, state.target_tree, p.earshot_speed)
+    else:
+        reports = VacancyReports(state.vacancy_hop, state.vacancy_at, state.vacancy_stamp, None)
+        escape = np.zeros((n, 2))
     escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
     if escaping.any():
         if p.escape_yields:
@@ -541,7 +545,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     v = bound_velocity(v, P, nb.i, nb.j, nb.dist, sensed.dt, p.r_body, p.v_max, rule=p.speed_bound,
                        margin=p.bound_margin, clearance=p.body_clearance, offsets=nb.offset,
                        slide_below=p.slide_below)                            # (17)-(18)
-    if sensed.active is not None:
+    if active is not None:
         v[~active] = 0.0                                                    # failed robots do not move
     return v, MeanShiftState(hop_count=h_new, vacancy_hop=reports.hop, vacancy_at=reports.at,
                              vacancy_stamp=reports.stamp, escaping=escaping, capturing=capturing, shifting=shifting,

@@ -24,7 +24,6 @@ from .meanshift_tables import (
     nearest_target,
     neighbours_to_targets,
     run_firsts,
-    unique_index,
 )
 
 if TYPE_CHECKING:
@@ -33,7 +32,8 @@ if TYPE_CHECKING:
 def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np.ndarray, mean_shift: np.ndarray,
                       h_prev: np.ndarray, spacing: float, gain: Any, n: int, p: MeanShiftParams,
                       P: np.ndarray | None = None, Q: np.ndarray | None = None, nb: NeighbourPairs | None = None,
-                      goal: np.ndarray | None = None, clear: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      goal: np.ndarray | None = None, clear: np.ndarray | None = None, free: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Capture (improved): a robot within the capture radius of a target that no nearer neighbour holds
     (a live pair) treats it as its own and goes straight onto it: no parking between two free targets,
     no flipping. Shift: a capturing robot with a blocked robot within reach (h_i < n) that sees a free
@@ -42,7 +42,8 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
     Overwrites those robots' rows of `mean_shift`; returns ("capturing", "shifting") per robot.
     `capture_unique` (needs P, Q, nb): a robot captures only a target it is the nearest robot to
     (ties to the lower index). `goal`: if given, the target each capturing or shifting robot moves onto
-    is written into it. `clear`: each robot's nearest-neighbour distance, if known (nearest_holder)."""
+    is written into it. `clear`: each robot's nearest-neighbour distance, if known (nearest_holder). `free`:
+    (w > 0) & (dist > delta_1) per live pair, if known."""
     capturing = np.zeros(n, bool)
     shifting = np.zeros(n, bool)
     if not p.capture:
@@ -55,13 +56,17 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
         if p.capture_unique:
             # a robot nearer q_k than (2 r_body + clearance) / 2 is its nearest robot: no pair is ever closer
             # than 2 r_body + clearance (pairwise bound); only the others are checked
-            # (live.sole: beyond doubt the nearest robot, from the density's sorted pairs)
+            # (live.holder: +1 / -1 beyond doubt the nearest robot or not, from the density's sorted pairs)
             check = td[first] >= p.r_body + 0.5 * p.body_clearance
-            check = (check if live.sole is None else check & ~live.sole[first]).nonzero()[0]
-            if len(check):
-                win = np.ones(len(first), bool)
-                win[check] = nearest_holder(nb, P, Q, ri[first[check]], live.target[first[check]], td[first[check]], n,
+            if live.holder is None:
+                win, doubt = ~check, check.nonzero()[0]
+            else:
+                mark = live.holder[first]
+                win, doubt = ~check | (mark > 0), (check & (mark == 0)).nonzero()[0]
+            if len(doubt):
+                win[doubt] = nearest_holder(nb, P, Q, ri[first[doubt]], live.target[first[doubt]], td[first[doubt]], n,
                                             clear)
+            if not win.all():
                 first = first[win]
         robots = ri[first]
         mean_shift[robots] = gain_of(gain, robots) * oz[first].view(float).reshape(-1, 2)
@@ -70,7 +75,8 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
             goal[robots] = live.target[first]
     if p.shift_angle > 0 and p.variant == "improved":
         shifter = capturing & (h_prev < n) & (gnorm > 0)                   # per robot
-        cand = (w > 0) & (td > p.delta_1) & shifter[ri] & (cos >= np.cos(np.radians(p.shift_angle)))
+        cand = ((w > 0) & (td > p.delta_1) if free is None else free) & shifter[ri]
+        cand &= cos >= np.cos(np.radians(p.shift_angle))
         if cand.any():
             first = first_where(ri, cand)
             robots = ri[first]
@@ -134,26 +140,32 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     `shifting` in place; `shifting_before`: last cycle's "shifting" broadcasts; `nb`, `targets`: the sensed
     neighbour and target pairs; `h_prev`: the hop counts the neighbours broadcast, `h_own`: each robot's own last h_i
     (own_memory; None: h_prev); `clear`: as for nearest_holder. The candidates start from the few shifting
-    neighbours."""
+    neighbours (a leaver heard by several robots is looked up once per pair)."""
     h_own = h_prev if h_own is None else h_own
     if not shifting_before.any():
         return
     pairs = heard_value(shifting_before, heard.i, heard.j).nonzero()[0]    # j was leaving its target
     i, j = heard.i[pairs], heard.j[pairs]
-    ready = capturing[i] & ~shifting[i] & (h_own[i] < n) & (gnorm[i] > 0)   # i would shift ...
-    ready &= heard_value(h_prev, i, j) > h_own[i]                           # ... h rises along a chain: no ring
-    i, j = i[ready], j[ready]
-    if not len(i):
+    would = capturing & ~shifting & (h_own < n) & (gnorm > 0)               # per robot: i would shift ...
+    ready = (would[i] & (heard_value(h_prev, i, j) > h_own[i])).nonzero()[0]   # ... h rises along a chain: no ring
+    if not len(ready):
         return
+    i, j = i[ready], j[ready]
     radius = p.capture_fraction * spacing if p.capture_fraction > 0 else p.delta_1
-    leavers, row = unique_index(j, n)
-    d_on, k_on, pair = nearest_target(targets, P, leavers, n, radius)      # the target each leaver is on ...
+    d_on, k_on, pair = nearest_target(targets, P, j, n, radius)            # the target each leaver is on ...
+    d_on, k_on, pair = d_on[j], k_on[j], pair[j]
     still = k_on >= 0
-    doubt = still if targets.sole is None else still & ~((pair >= 0) & targets.sole[pair])
+    if targets.holder is not None:                                          # +1 / -1: beyond doubt
+        mark = np.where(pair >= 0, targets.holder[pair], 0)
+        still &= mark >= 0
+        doubt = still & (mark == 0)
+    else:
+        doubt = still
     on = doubt.nonzero()[0]
-    still[on] = nearest_holder(nb, P, Q, leavers[on], k_on[on], d_on[on], n, clear)   # ... if it is its nearest robot
-    keep = still[row]
-    i, j, k = i[keep], j[keep], k_on[row][keep]
+    if len(on):
+        still[on] = nearest_holder(nb, P, Q, j[on], k_on[on], d_on[on], n, clear)   # ... if it is its nearest robot
+    keep = still.nonzero()[0]
+    i, j, k = i[keep], j[keep], k_on[keep]
     o = as_complex(Q)[k] - as_complex(P)[i]                                 # q_k - p_i
     d = np.hypot(o.real, o.imag)
     g = as_complex(grad)[i]

@@ -24,7 +24,7 @@ def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray,
     """A robot that shifted toward target k last cycle (`shift_goal_before`, -1: none), is not shifting
     this cycle and is not now capturing k itself, keeps moving onto k at the capture `gain` while k is
     still free in its view (a live pair of positive weight (15)) and no neighbour is nearer k
-    (`holder(robots, targets, dist)`: meanshift.nearest_holder, asked only where `live.sole` leaves a doubt; else
+    (`holder(robots, targets, dist)`: meanshift.nearest_holder, asked only where `live.holder` leaves a doubt; else
     two robots equally near one target, one capturing and one committed to it, press on each other for good). Updates `goal`, `capturing`,
     `shifting` and `mean_shift` in place."""
     ri = live.robot
@@ -36,8 +36,11 @@ def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray,
     if not cand.any():
         return
     first = first_where(ri, cand)
-    won = np.zeros(len(first), bool) if live.sole is None else live.sole[first]   # beyond doubt the nearest
-    doubt = (~won).nonzero()[0]
+    if live.holder is None:
+        won, doubt = np.zeros(len(first), bool), np.arange(len(first))
+    else:                                                                   # +1 / -1: beyond doubt
+        mark = live.holder[first]
+        won, doubt = mark > 0, (mark == 0).nonzero()[0]
     if len(doubt):
         won[doubt] = holder(ri[first[doubt]], live.target[first[doubt]], live.dist[first[doubt]])
     first = first[won]

@@ -17,7 +17,7 @@ def weight(z: np.ndarray) -> np.ndarray:
     """psi(z), eq. (15): 1 for z <= 0, (1 + cos(pi z)) / 2 for 0 < z < 1, 0 for z >= 1."""
     z = np.asarray(z, dtype=float)
     out = (z <= 0.0).astype(float)
-    mid = (z > 0.0) & (z < 1.0)                                             # cos only where it is needed
+    mid = ((z > 0.0) & (z < 1.0)).nonzero()[0]                              # cos only where it is needed
     out[mid] = 0.5 * (1.0 + np.cos(np.pi * z[mid]))
     return out
 
@@ -33,11 +33,12 @@ def influence(d: np.ndarray, sigma: float, r_s: float) -> np.ndarray:
 
 
 def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray, n: int,
-             p: MeanShiftParams, with_occupancy: bool = True, saturate: bool = False, with_sole: bool = False
+             p: MeanShiftParams, with_occupancy: bool = True, saturate: bool = False, with_holder: bool = False
              ) -> tuple[np.ndarray, ...]:
     """rho_{i,k} of eq. (4) and the occupancy flag of (6) for every (robot i, target k) pair within r_s
     (the flag only `with_occupancy`; None otherwise: only blocked_rule "occupied" uses it).
-    `with_sole`: a third array, per pair, "robot i is beyond doubt the nearest robot to q_k" (`sole_nearest`).
+    `with_holder`: a third array, per pair, whether robot i is the nearest robot to q_k: +1 beyond doubt,
+    -1 beyond doubt not, 0 not known (`holder_marks`).
 
     A neighbour j of i contributes to rho_{i,k} only if q_k is within r_s of j (g = 0 beyond, eq. (5)),
     so every contribution is a triple (i, j, k) with both (i, k) and (j, k) in the robot-target pair
@@ -53,7 +54,7 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
     """
     e_count = len(tk)
     if e_count == 0:
-        return (np.zeros(0), (np.zeros(0, bool) if with_occupancy else None)) + ((np.zeros(0, bool),) if with_sole else ())
+        return (np.zeros(0), (np.zeros(0, bool) if with_occupancy else None)) + ((np.zeros(0, np.int8),) if with_holder else ())
     # work on the entries sorted by (target, distance): within a target's group, the entries before
     # entry a are the robots at most as far from q_k as robot a
     groups = int(tk.max()) + 1
@@ -69,11 +70,13 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
         count = index - group_start                                         # every earlier entry; mirrored below
     g = p.kappa_1 * gaussian(td_s, p.sigma)                                 # kappa_1 g(||p_j - q_k||), (5): all within r_s
     zs = as_complex(P)[ri_s]
-    saturated = None
-    if saturate and p.density_rule == "closer" and not with_occupancy:
+    saturated = first_sq = None
+    saturating = saturate and p.density_rule == "closer" and not with_occupancy
+    if saturating or with_holder:
         to_first = zs - zs[group_start]                                     # p_i - p_j, j the robot nearest q_k
-        saturated = ((count > 0) & (p.omega_1 * g[group_start] / p.rho_0 >= 1.0)
-                     & (to_first.real * to_first.real + to_first.imag * to_first.imag <= p.r_s * p.r_s))
+        first_sq = to_first.real * to_first.real + to_first.imag * to_first.imag
+    if saturating:
+        saturated = (count > 0) & (p.omega_1 * g[group_start] / p.rho_0 >= 1.0) & (first_sq <= p.r_s * p.r_s)
         count = np.where(saturated, 0, count)
     # entry e is paired with count[e] candidates j: the entries group_start[e] .. group_start[e] + count[e] - 1,
     # laid out in one flat array, entry after entry
@@ -97,23 +100,32 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
         density = density + p.kappa_1 * influence(td, p.sigma, p.r_s)
         if with_occupancy:
             occupied = occupied | (td <= p.delta_1)
-    if with_sole:
-        return density, occupied, sole_nearest(order, td_s, firsts, tie_width(groups, p.r_s, e_count), p.r_s)
+    if with_holder:
+        return density, occupied, holder_marks(order, td_s, firsts, group_start, first_sq,
+                                               tie_width(groups, p.r_s, e_count), p.r_s)
     return density, occupied
 
 
-def sole_nearest(order: np.ndarray, td_s: np.ndarray, firsts: np.ndarray, ties: float, r_s: float) -> np.ndarray:
-    """Per (robot i, target k) pair, in input order: is i beyond doubt the nearest robot to q_k, every other
-    robot farther by more than 1e-9 m (meanshift_capture.nearest_holder's tie)? True when i's entry comes
-    first in k's group of the (target, distance) order (`order`, distances `td_s`, group starts `firsts`)
-    and the next entry of the group is farther by more than 1e-9 m + twice `ties` (tie_width: how far out
-    of order the sort may put two entries), and q_k is not within 1e-8 m of the edge of the range r_s (the
-    pairs hold every robot within r_s of q_k, so a rival beyond them would be farther than r_s)."""
+def holder_marks(order: np.ndarray, td_s: np.ndarray, firsts: np.ndarray, group_start: np.ndarray,
+                 first_sq: np.ndarray, ties: float, r_s: float) -> np.ndarray:
+    """Per (robot i, target k) pair, in input order, what meanshift_capture.nearest_holder would answer where it
+    is beyond doubt: +1 "i is the nearest robot to q_k" (every other robot farther by more than its 1e-9 m tie),
+    -1 "a neighbour of i is nearer q_k by more than the tie", 0 not known (nearest_holder must be asked).
+    From the (target, distance) order (`order`, distances `td_s`, group starts `firsts`, first entry of each
+    one's group `group_start`, squared distance to that entry's robot `first_sq`; `ties`: tie_width, how far
+    out of order the sort may put two entries):
+    +1 when i's entry comes first in k's group, the next entry is farther by more than 1e-9 m + twice `ties`,
+    and q_k is not within 1e-8 m of the edge of the range r_s (the pairs hold every robot within r_s of q_k,
+    so a rival beyond them would be farther than r_s); -1 when the group's first robot f is nearer q_k than i
+    by more than 1e-9 m (plus 1e-11 m for the rounding of the two distance formulas) and ||p_i - p_f|| is
+    below r_s - 1e-9 m (so f is surely a neighbour of i, in N_i, whatever the rounding of the tree's test)."""
     sole_s = firsts & (td_s < r_s - 1e-8)
     sole_s[:-1] &= firsts[1:] | (td_s[1:] - td_s[:-1] > 1e-9 + 2.0 * ties + 1e-12)
-    sole = np.empty(len(order), bool)
-    sole[order] = sole_s
-    return sole
+    d_first = td_s[group_start]
+    beaten_s = (td_s - d_first > 1e-9 + 1e-11) & (first_sq < (r_s - 1e-9) ** 2)
+    marks = np.empty(len(order), np.int8)
+    marks[order] = sole_s.view(np.int8) - beaten_s.view(np.int8)            # the two never hold together
+    return marks
 
 
 class LivePairs(NamedTuple):
@@ -131,20 +143,22 @@ class LivePairs(NamedTuple):
     density: np.ndarray     # rho_{i,k}, eq. (4)
     plain_weight: np.ndarray  # psi(omega_1 rho_{i,k} / rho_0), eq. (15) with phi = 0: > 0 on every live pair
     offset: np.ndarray      # q_k - p_i as complex x + iy
-    sole: np.ndarray | None = None  # i is beyond doubt the nearest robot to q_k (sole_nearest; None: not known)
+    holder: np.ndarray | None = None  # int8: is i the nearest robot to q_k (holder_marks: +1 / -1 beyond doubt,
+    #                                   0 not known; None: no marks)
 
 
 def live_pairs(P: np.ndarray, Q: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
-               density: np.ndarray, n: int, p: MeanShiftParams, sole: np.ndarray | None = None) -> LivePairs:
+               density: np.ndarray, n: int, p: MeanShiftParams, holder: np.ndarray | None = None) -> LivePairs:
     """The pairs with psi(omega_1 rho / rho_0) > 0 (15), sorted by (robot, distance): see `LivePairs`
-    (`sole`: per input pair, see sole_nearest)."""
+    (`holder`: per input pair, see holder_marks)."""
     z_local = p.omega_1 * density / p.rho_0                                 # psi(z_local): psi of the plain density
     live = (z_local < 1.0).nonzero()[0]                                     # psi(z) = 0 for z >= 1 (15) ...
     w_local = weight(z_local[live])
     keep = (w_local > 0).nonzero()[0]                                       # ... and where cos(pi z) rounds to -1
-    keep = keep[group_order(ri[live[keep]], td[live[keep]], p.r_s, n)[0]]
+    live_kept = live[keep]
+    keep = keep[group_order(ri[live_kept], td[live_kept], p.r_s, n)[0]]
     live, w_local = live[keep], w_local[keep]
     ri = ri[live]
     tk = tk[live]
     offset = as_complex(Q)[tk] - as_complex(P)[ri]                          # q_k - p_i over the live pairs
-    return LivePairs(ri, tk, td[live], density[live], w_local, offset, None if sole is None else sole[live])
+    return LivePairs(ri, tk, td[live], density[live], w_local, offset, None if holder is None else holder[live])

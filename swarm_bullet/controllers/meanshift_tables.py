@@ -67,17 +67,6 @@ def first_where(robot: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return idx[run_firsts(robot[idx])]
 
 
-def unique_index(values: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """np.unique(values, return_inverse=True) for integers in [0, n), by marking instead of sorting."""
-    seen = np.zeros(n, bool)
-    seen[values] = True
-    unique = seen.nonzero()[0]
-    slot = np.empty(n, np.int64)
-    slot[unique] = np.arange(len(unique))
-    return unique, slot[values]
-
-
-
 class NeighbourPairs(NamedTuple):
     """Directed neighbour pairs (i, j), i != j, within r_s (safety.neighbour_pairs): N_i without i."""
 
@@ -102,29 +91,32 @@ class SensedTargets(NamedTuple):
     dist: np.ndarray        # ||q_k - p_i||, as the target tree's own queries give it
     r_s: float
     tree: Any               # cKDTree over Q
-    sole: np.ndarray | None = None  # i is beyond doubt the nearest robot to q_k (meanshift_density.sole_nearest)
+    holder: np.ndarray | None = None  # int8: is i the nearest robot to q_k (meanshift_density.holder_marks)
 
 
 def nearest_target(sensed: SensedTargets, P: np.ndarray, robots: np.ndarray, n: int, within: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per robot of `robots`, its nearest target if that is within `within` m, as (distance, target index,
-    index of the pair in `sensed`); (inf, -1, -1) if none is. Read from the sensed pairs when `within` <= r_s
-    (they hold every target within r_s, with the distances the tree's nearest-neighbour query returns; exact
-    ties go to the lower target index), else from the tree (pair index -1)."""
+    """For the robots whose index is in `robots` (repeats allowed), the nearest target if that is within
+    `within` m, as three arrays over all n robots: distance, target index and index of the pair in `sensed`;
+    (inf, -1, -1) for a robot with none and for the robots not asked about. Read from the sensed pairs when
+    `within` <= r_s (they hold every target within r_s, with the distances the tree's nearest-neighbour query
+    returns; exact ties go to the lower target index), else from the tree (pair index -1)."""
+    dist = np.full(n, np.inf)
+    target = np.full(n, -1, np.int64)
+    pair = np.full(n, -1, np.int64)
     if within > sensed.r_s:
         d, k = sensed.tree.query(P[robots])
-        far = d > within
-        return np.where(far, np.inf, d), np.where(far, -1, k), np.full(len(robots), -1)
-    slot = np.full(n, -1)
-    slot[robots] = np.arange(len(robots))
-    sel = ((slot[sensed.robot] >= 0) & (sensed.dist <= within)).nonzero()[0]
-    c, d, k = slot[sensed.robot[sel]], sensed.dist[sel], sensed.target[sel]
+        near = (d <= within).nonzero()[0]
+        dist[robots[near]], target[robots[near]] = d[near], k[near]
+        return dist, target, pair
+    asked = np.zeros(n, bool)
+    asked[robots] = True
+    sel = (asked[sensed.robot] & (sensed.dist <= within)).nonzero()[0]
+    c, d, k = sensed.robot[sel], sensed.dist[sel], sensed.target[sel]
     order = np.lexsort((k, d, c))
     first = order[run_firsts(c[order])]
-    dist = np.full(len(robots), np.inf)
-    target = np.full(len(robots), -1, np.int64)
-    pair = np.full(len(robots), -1, np.int64)
-    dist[c[first]], target[c[first]], pair[c[first]] = d[first], k[first], sel[first]
+    robot = c[first]
+    dist[robot], target[robot], pair[robot] = d[first], k[first], sel[first]
     return dist, target, pair
 
 

@@ -68,12 +68,14 @@ def relay_candidates(heard: NeighbourPairs, n: int, memory: bool, private: bool 
 
 def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, state: MeanShiftState,
                   heard: NeighbourPairs, t_now: float, n: int, p: MeanShiftParams,
-                  own: VacancyReports | None = None) -> VacancyReports:
+                  own: VacancyReports | None = None, free: np.ndarray | None = None) -> VacancyReports:
     """This cycle's vacancy reports: a robot that sees a vacancy (a target in range with positive weight
     that is not the one it is on) reports the nearest one (hop 0, now); else it relays the winning report
     of `freshest_relay` one hop older; else none. `own` (own_memory): each robot's own last report, which
-    it reads as its own relay candidate (vacancy_memory) instead of its broadcast as delivered."""
-    free = (w > 0) & (live.dist > p.delta_1)
+    it reads as its own relay candidate (vacancy_memory) instead of its broadcast as delivered. `free`:
+    (w > 0) & (dist > delta_1) per live pair, if known."""
+    if free is None:
+        free = (w > 0) & (live.dist > p.delta_1)
     first = first_where(live.robot, free)                                   # nearest free target first
     seer = live.robot[first]                                                # the robots that see a vacancy
     hop_prev, at_prev, stamp_prev = state.vacancy_hop, as_complex(state.vacancy_at), state.vacancy_stamp
@@ -132,6 +134,7 @@ def vacancy_escape(P: np.ndarray, reports: VacancyReports, stuck: np.ndarray, st
         ahead = same & (np.linalg.norm(P[nj] - vacancy_at[ni], axis=1) < np.linalg.norm(P[ni] - vacancy_at[ni], axis=1))
         waiting = np.bincount(ni, weights=ahead, minlength=n) > 0
         stuck &= ~waiting
+    stuck = stuck.nonzero()[0]
     to_vacancy = at_z[stuck] - as_complex(P)[stuck]
     escape[stuck] = (p.vacancy_speed * to_vacancy.view(float).reshape(-1, 2)
                      / np.maximum(np.hypot(to_vacancy.real, to_vacancy.imag), 1e-12)[:, None])
