@@ -32,28 +32,31 @@ class VacancyReports(NamedTuple):
 
 
 def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray,
-                   stamp: np.ndarray | None = None, private: bool = False) -> np.ndarray:
+                   stamp: np.ndarray | None = None, private: bool = False, seen: np.ndarray | None = None,
+                   with_stamp: bool = False):
     """Per robot i, the relay candidate j (over the pairs (ci, cj), each j at most once per i) whose
     vacancy report wins: the freshest `stamp` (if given), then the fewest `hop`s, then the lowest j;
     -1 for a robot with no candidate. Two group extrema instead of a sort: hop (n + 1) + j orders by
     (hop, j) exactly, and its minimum names j. `private`: candidate n + i is robot i's own memory
-    (relay_candidates); it ranks as i (i is never its own neighbour) and is returned as n + i."""
+    (relay_candidates); it ranks as i (i is never its own neighbour) and is returned as n + i.
+    `seen` (with `stamp`): per pair, a candidate whose report counts as never seen (stamp -inf).
+    `with_stamp`: also return each robot's winning stamp (-inf: none, or only reports of stamp -inf)."""
     rank = cj % max(n, 1) if private else cj                                # n + i ranks as i
-    h = hop[cj]
+    key = hop[cj] * (n + 1) + rank
+    freshest = None
     if stamp is not None:
-        s = stamp[cj]
+        s = stamp[cj] if seen is None else np.where(seen, -np.inf, stamp[cj])
         freshest = np.full(n, -np.inf)
         np.maximum.at(freshest, ci, s)
         alive = (s == freshest[ci]).nonzero()[0]
-        ci, rank, h = ci[alive], rank[alive], h[alive]
-    key = h * (n + 1) + rank
+        ci, key = ci[alive], key[alive]
     none = (n + 1) ** 2                                                     # above every key: hop <= n, j < n
     best = np.full(n, none)
     np.minimum.at(best, ci, key)
     won = np.where(best < none, best % (n + 1), -1)
     if private:
         won = np.where(won == np.arange(n), won + n, won)                   # i itself: its memory
-    return won
+    return (won, freshest) if with_stamp else won
 
 
 def relay_candidates(heard: NeighbourPairs, n: int, memory: bool, private: bool = False
@@ -78,37 +81,40 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
         free = (w > 0) & (live.dist > p.delta_1)
     first = first_where(live.robot, free)                                   # nearest free target first
     seer = live.robot[first]                                                # the robots that see a vacancy
-    hop_prev, at_prev, stamp_prev = state.vacancy_hop, as_complex(state.vacancy_at), state.vacancy_stamp
-    if own is not None:
-        # the robot is its own candidate through index n + i, its memory, after the n broadcasts: the candidate
-        # order (by index) counts it as i (freshest_relay), so ties resolve as with the broadcasts
-        hop_prev = np.concatenate((hop_prev, own.hop))
-        stamp_prev = np.concatenate((stamp_prev, own.stamp))
-        at_prev = np.concatenate((at_prev, own.at_z))
+    # every robot's report as candidate j, then (own_memory) its memory as candidate n + i: the candidate
+    # order (by index) counts it as i (freshest_relay), so ties resolve as with the broadcasts; last, a "none"
+    # report that relay -1 (no candidate) reads
+    memory = () if own is None else (own,)
+    hop_prev = np.concatenate((state.vacancy_hop, *(m.hop for m in memory), [n]))
+    stamp_prev = np.concatenate((state.vacancy_stamp, *(m.stamp for m in memory), [-np.inf]))
+    at_prev = np.concatenate((as_complex(state.vacancy_at), *(m.at_z for m in memory), [complex(np.nan, np.nan)]))
     ci, cj = relay_candidates(heard, n, p.vacancy_memory, own is not None)
+    stamped = p.vacancy_relay == "stamped"
+    seen = None
     if p.vacancy_skip_seen:
         # a report of a vacancy inside i's own range is one i sees taken (else i would see it free and report
-        # it itself): not a candidate, so i adopts the next freshest instead of chasing it
+        # it itself): not a candidate, so i adopts the next freshest instead of chasing it ("stamped": its
+        # stamp counts as -inf, so it can win only where every candidate is -inf, which is no report)
         to = at_prev[cj] - as_complex(P)[ci]
-        keep = ~(to.real * to.real + to.imag * to.imag <= (p.r_s - p.target_margin) ** 2)   # nan: kept
-        ci, cj = ci[keep], cj[keep]
+        seen = to.real * to.real + to.imag * to.imag <= (p.r_s - p.target_margin) ** 2   # nan: not seen
+        if not stamped:
+            keep = (~seen).nonzero()[0]
+            ci, cj = ci[keep], cj[keep]
     # the candidate with the smallest broadcast vacancy hop count, ties to the lowest index ("hop"),
     # after the freshest report first ("stamped")
-    relay = freshest_relay(ci, cj, n, hop_prev, stamp_prev if p.vacancy_relay == "stamped" else None,
-                           own is not None)
-    has_relay = relay >= 0
-    r = np.maximum(relay, 0)                                                # the relay j (0: none, masked below)
-    relay_hop = np.where(has_relay, hop_prev[r], n)
-    at_r = at_prev[r]                                                       # its report, x + iy
-    stamp_r = stamp_prev[r]
+    relay, freshest = freshest_relay(ci, cj, n, hop_prev, stamp_prev if stamped else None, own is not None,
+                                     seen, with_stamp=True)
+    relay_hop = hop_prev[relay]                                             # -1: the "none" report
+    at_r = at_prev[relay]                                                   # its report, x + iy
+    stamp_r = freshest if stamped else stamp_prev[relay]                    # the winner's stamp
     at_x, at_y = at_r.real, at_r.imag
-    valid = has_relay & (relay_hop < n) & np.isfinite(at_x)
-    if p.vacancy_relay == "stamped":
+    valid = (relay_hop < n) & np.isfinite(at_x)
+    if stamped:
         valid &= stamp_r >= t_now - p.vacancy_ttl - 1e-9
         if p.vacancy_drop_in_range:
             # a robot that sees no free target discards a report of a vacancy within its own range Q_i
-            seen = np.hypot(at_x - P[:, 0], at_y - P[:, 1]) <= p.r_s - p.target_margin  # nan: False
-            valid &= ~seen
+            in_range = np.hypot(at_x - P[:, 0], at_y - P[:, 1]) <= p.r_s - p.target_margin  # nan: False
+            valid &= ~in_range
     hop = np.where(valid, np.minimum(relay_hop + 1, n), n).astype(np.int64, copy=False)
     hop[seer] = 0
     at_z = np.where(valid, at_r, complex(np.nan, np.nan))
