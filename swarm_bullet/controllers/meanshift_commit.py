@@ -15,7 +15,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .meanshift_density import LivePairs
-from .meanshift_tables import first_where, gain_of
+from .meanshift_tables import gain_of
 
 
 def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray, goal: np.ndarray,
@@ -35,7 +35,7 @@ def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray,
     cand = (want == live.target) & (w > 0)
     if not cand.any():
         return
-    first = first_where(ri, cand)
+    first = cand.nonzero()[0]                       # one want per robot, each (robot, target) pair once: its only pair
     if live.holder is None:
         won, doubt = np.zeros(len(first), bool), np.arange(len(first))
     else:                                                                   # +1 / -1: beyond doubt

@@ -123,6 +123,7 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
     if rule == "paper":
         v_col = group_min((nd - 2.0 * r_body) / dt, ni, n, empty=np.inf)      # (17)
         v_in = np.minimum(v_max, np.maximum(v_col, 0.0))
+        speed = np.hypot(v[:, 0], v[:, 1])
     else:
         v = np.asarray(v, dtype=float)
         if rule == "slide":
@@ -130,7 +131,8 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         # a pair can only bind if its allowed closing speed is below |v_i| (closing <= |v_i|): only pairs
         # nearer than the distance at which the allowed speed reaches the fastest |v_i| (with a margin
         # for rounding) are evaluated; the others have ratio 1, as a robot with no neighbour
-        fastest = np.fmax.reduce(np.hypot(v[:, 0], v[:, 1])) * (1.0 + 1e-9) if n else 0.0   # nan: not a speed
+        speed = np.hypot(v[:, 0], v[:, 1])                                  # |v_i| (kept while v is)
+        fastest = np.fmax.reduce(speed) * (1.0 + 1e-9) if n else 0.0       # nan: not a speed
         reach = (2.0 * r_body + clearance + 2.0 * dt * fastest / margin) * (1.0 + 1e-9) + 1e-12 \
             if margin > 0 and dt > 0 else np.inf
         near = (nd < reach).nonzero()[0]
@@ -148,10 +150,13 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
                 v_scaled = slide_stalled(v, v_scaled, scale < slide_below, positions, ni, nj, nd, dt, r_body,
                                          v_max, margin, clearance, offsets)
             v = v_scaled
+            speed = np.hypot(v[:, 0], v[:, 1])
         v_in = v_max
-    speed = np.hypot(v[:, 0], v[:, 1])
-    factor = np.where(speed > v_in, v_in / np.maximum(speed, 1e-12), 1.0)       # (18)
-    return v * factor[:, None]
+    over = (speed > v_in).nonzero()[0]                                      # (18): |v_i| <= v_in
+    v = np.array(v, dtype=float, copy=True)
+    if len(over):
+        v[over] *= ((v_in[over] if np.ndim(v_in) else v_in) / np.maximum(speed[over], 1e-12))[:, None]
+    return v
 
 
 def slide_stalled(v: np.ndarray, v_scaled: np.ndarray, stalled: np.ndarray, positions: np.ndarray, ni: np.ndarray,

@@ -52,7 +52,7 @@ class KinematicWorld:
         if self._any_frozen:
             v = np.where(self._frozen[:, None], 0.0, v)
         self._p = self._p + v * self.dt                                     # eq. (1), zero-order hold
-        moving = np.einsum("ij,ij->i", v, v) > 1e-12
+        moving = (np.einsum("ij,ij->i", v, v) > 1e-12).nonzero()[0]
         v_moving = v[moving]
         self._theta[moving] = np.arctan2(v_moving[:, 1], v_moving[:, 0])
         self._t += self.dt
