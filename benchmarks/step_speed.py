@@ -3,6 +3,7 @@
     python benchmarks/step_speed.py                        # n = 50, 200, 350, 1000, 2000
     python benchmarks/step_speed.py --quick                # n = 50, 200, 350
     python benchmarks/step_speed.py --baseline /tmp/old    # A/B against another checkout
+    python benchmarks/step_speed.py --baseline /tmp/a,/tmp/b   # against two checkouts, all timed in turn
 
 Robots are placed as they are mid-run (most on targets of a dna lattice, some around it), the
 controller and world are stepped `--steps` times, and the median step time is reported together
@@ -15,6 +16,7 @@ every repeat's median.
 e.g. ``git worktree add /tmp/old COMMIT``) and times it alternately with this one, from the same
 positions, and prints the ratio this / baseline per n (of the fastest medians, and the median of the
 per-repeat ratios): on a shared machine single timings swing by +-30 %, the ratio much less.
+Several checkouts, comma-separated, are each timed right after this one in every repeat.
 """
 
 from __future__ import annotations
@@ -67,11 +69,13 @@ def _median_step(package: str, targets: np.ndarray, positions: np.ndarray, steps
     return float(np.median(times))
 
 
-def measure_all(ns: list[int], steps: int, repeat: int = 1, baseline: str | None = None) -> list[dict]:
-    """Round robin: each repeat times every n once (and the baseline right after), so a slow spell of
-    the machine hits all n alike rather than one n's every repeat. Fastest of the medians per n."""
+def measure_all(ns: list[int], steps: int, repeat: int = 1, baseline: str | list[str] | None = None) -> list[dict]:
+    """Round robin: each repeat times every n once (and the baselines right after), so a slow spell of
+    the machine hits all n alike rather than one n's every repeat. Fastest of the medians per n.
+    `baseline`: the package name(s) of other checkouts (load_checkout)."""
     starts = {n: _start(n) for n in ns}
-    packages = [THIS] + ([baseline] if baseline else [])
+    baselines = [baseline] if isinstance(baseline, str) else list(baseline or [])
+    packages = [THIS] + baselines
     medians = {(pkg, n): [] for pkg in packages for n in ns}
     for _ in range(repeat):
         for n in ns:
@@ -82,11 +86,14 @@ def measure_all(ns: list[int], steps: int, repeat: int = 1, baseline: str | None
         med = min(medians[THIS, n])
         row = {"n": n, "median_ms": round(med * 1e3, 3), "us_per_robot": round(med * 1e6 / n, 2),
                "repeat_medians_ms": [round(m * 1e3, 3) for m in medians[THIS, n]]}
-        if baseline:
-            base = medians[baseline, n]
-            row["baseline_median_ms"] = round(min(base) * 1e3, 3)
-            row["ratio_of_best"] = round(med / min(base), 3)
-            row["ratio_median"] = round(float(np.median(np.array(medians[THIS, n]) / np.array(base))), 3)
+        versus = []
+        for other in baselines:
+            base = medians[other, n]
+            versus.append({"baseline_median_ms": round(min(base) * 1e3, 3), "ratio_of_best": round(med / min(base), 3),
+                           "ratio_median": round(float(np.median(np.array(medians[THIS, n]) / np.array(base))), 3)})
+        if versus:
+            row.update(versus[0])                                           # the first baseline, as with one
+            row["baselines"] = versus
         rows.append(row)
     return rows
 
@@ -100,14 +107,21 @@ def main(argv=None) -> int:
     ap.add_argument("--baseline", metavar="DIR", help="another checkout to compare with (ratios printed)")
     args = ap.parse_args(argv)
     ns = [50, 200, 350] if args.quick else [int(x) for x in args.n.split(",")]
-    baseline = load_checkout(args.baseline, need="controllers/meanshift.py").__name__ if args.baseline else None
-    rows = measure_all(ns, args.steps, repeat=args.repeat, baseline=baseline)
+    dirs = args.baseline.split(",") if args.baseline else []
+    baselines = [load_checkout(d, name=f"swarm_bullet_baseline{k or ''}", need="controllers/meanshift.py").__name__
+                 for k, d in enumerate(dirs)]
+    rows = measure_all(ns, args.steps, repeat=args.repeat, baseline=baselines)
+    if len(dirs) > 1:
+        print("baselines: " + ", ".join(f"{k + 1} = {d}" for k, d in enumerate(dirs)))
     header = f"{'n':>6}{'ms/step':>10}{'us/robot':>10}{'vs n=' + str(ns[0]):>10}"
-    print(header + (f"{'baseline ms':>13}{'this/base':>11}{'(median)':>10}" if baseline else ""))
+    for k in range(len(dirs)):
+        tag = "" if len(dirs) == 1 else f" {k + 1}"
+        header += f"{'base' + tag + ' ms':>13}{'this/base' + tag:>13}{'(median)':>10}"
+    print(header)
     for r in rows:
         line = f"{r['n']:>6}{r['median_ms']:>10.3f}{r['us_per_robot']:>10.2f}{r['us_per_robot'] / rows[0]['us_per_robot']:>10.2f}"
-        if baseline:
-            line += f"{r['baseline_median_ms']:>13.3f}{r['ratio_of_best']:>11.3f}{r['ratio_median']:>10.3f}"
+        for b in r.get("baselines", []):
+            line += f"{b['baseline_median_ms']:>13.3f}{b['ratio_of_best']:>13.3f}{b['ratio_median']:>10.3f}"
         print(line)
     print(json.dumps({"benchmark": "step_speed", "baseline": args.baseline, "rows": rows}))
     return 0

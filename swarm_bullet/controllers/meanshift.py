@@ -434,7 +434,9 @@ def roles_and_weights(P: np.ndarray, heard: NeighbourPairs, h_prev: np.ndarray, 
         grad = hop_gradient(P, heard.i, heard.j, heard.dist, h_prev, h_self.astype(float), h_min, heard.offset,
                             h_prev_j)
         w, gnorm, cos = pair_weights(live, grad, None, p)
-        blocked = has_targets & (np.bincount(live.robot, minlength=n) == 0)  # no live pair: every psi is 0
+        some_live = np.zeros(n, bool)
+        some_live[live.robot] = True
+        blocked = has_targets & ~some_live                                  # no live pair: every psi is 0
         h_new = np.where(blocked, 0, h_common)
     return np.where(has_targets, h_new, h_prev).astype(np.int64), w, grad, gnorm, cos
 
