@@ -47,8 +47,15 @@ def tie_width(groups: int, r_s: float, count: int) -> float:
 def run_starts(values: np.ndarray, firsts: np.ndarray | None = None) -> np.ndarray:
     """For a sorted array, the index of the first element equal to each element (`firsts`: run_firsts(values),
     if known)."""
+    firsts = run_firsts(values) if firsts is None else firsts
+    if len(values) > 4096:                                                  # each run's first index, repeated
+        start = firsts.nonzero()[0]                                         # over its run (about 2x faster
+        length = np.empty_like(start)                                       # than the running maximum there)
+        length[:-1] = start[1:] - start[:-1]
+        length[-1:] = len(values) - start[-1:]
+        return np.repeat(start, length)
     index = np.arange(len(values))
-    index *= run_firsts(values) if firsts is None else firsts               # a run's first element keeps its index
+    index *= firsts                                                         # a run's first element keeps its index
     return np.maximum.accumulate(index, out=index)                          # ... which the rest of the run carry
 
 
