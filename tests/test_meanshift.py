@@ -266,18 +266,21 @@ def test_freshest_relay_matches_brute_force():
     for _ in range(30):
         n = int(rng.integers(2, 25))
         pairs = {(int(i), int(j)) for i, j in rng.integers(0, n, (3 * n, 2)) if i != j}
-        pairs |= {(i, i) for i in range(n) if rng.random() < 0.7}          # memory: a robot is its own candidate
         ci, cj = (np.array(x, dtype=np.int64) for x in zip(*sorted(pairs)))
-        hop = rng.integers(0, n + 1, n)
-        stamp = np.where(rng.random(n) < 0.2, -np.inf, rng.integers(0, 4, n) * 0.1)
-        for with_stamp in (False, True):
-            got = vac.freshest_relay(ci, cj, n, hop, stamp if with_stamp else None)
+        hop = rng.integers(0, n + 1, 2 * n)                                 # broadcasts, then the robots' own
+        stamp = np.where(rng.random(2 * n) < 0.2, -np.inf, rng.integers(0, 4, 2 * n) * 0.1)
+        own_seen = rng.random(n) < 0.3                                      # own report inside one's range
+        for with_stamp, memory in ((False, False), (True, False), (False, True), (True, True)):
+            own = (hop[n:], stamp[n:]) if memory else None
+            got = vac.freshest_relay(ci, cj, n, hop[:n], stamp[:n] if with_stamp else None, own,
+                                     own_seen=own_seen if memory else None)
             for i in range(n):
-                cands = [j for a, j in zip(ci, cj) if a == i]
+                cands = [j for a, j in zip(ci, cj) if a == i] + ([n + i] if memory and not own_seen[i] else [])
                 if not cands:
                     assert got[i] == -1
                     continue
-                rank = (lambda j, s=stamp, h=hop: (-s[j], h[j], j)) if with_stamp else (lambda j, h=hop: (h[j], j))
+                by = (lambda j: j - n if j >= n else j)                     # the own report ranks as i
+                rank = (lambda j: (-stamp[j], hop[j], by(j))) if with_stamp else (lambda j: (hop[j], by(j)))
                 assert got[i] == min(cands, key=rank)
 
 

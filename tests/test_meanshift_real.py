@@ -80,16 +80,12 @@ def test_freshest_relay_ranks_a_robots_memory_as_itself():
     rng = np.random.default_rng(2)
     n = 6
     for _ in range(30):
-        ci = rng.integers(0, n, 25)
-        cj = rng.integers(0, n, 25)
-        keep = ci != cj
-        ci, cj = ci[keep], cj[keep]
-        ci, cj = np.r_[ci, np.arange(n)], np.r_[cj, np.arange(n)]
-        pairs = np.unique(np.c_[ci, cj], axis=0)
-        ci, cj = pairs[:, 0], pairs[:, 1]
+        pairs = np.unique(rng.integers(0, n, (25, 2)), axis=0)
+        ci, cj = pairs[pairs[:, 0] != pairs[:, 1]].T
         hop, stamp = rng.integers(0, 4, n), rng.integers(0, 3, n).astype(float)
-        plain = vac.freshest_relay(ci, cj, n, hop, stamp)
-        private = vac.freshest_relay(ci, np.where(ci == cj, cj + n, cj), n, np.r_[hop, hop], np.r_[stamp, stamp], True)
+        # the memory as an extra pair (i, i) of a plain candidate list, and as `own`
+        plain = vac.freshest_relay(np.r_[ci, np.arange(n)], np.r_[cj, np.arange(n)], n, hop, stamp)
+        private = vac.freshest_relay(ci, cj, n, hop, stamp, own=(hop, stamp))
         np.testing.assert_array_equal(np.where(private >= n, private - n, private), plain)
         assert ((private >= n) == ((plain == np.arange(n)) & (plain >= 0))).all()
 

@@ -31,42 +31,43 @@ class VacancyReports(NamedTuple):
     at_z: np.ndarray        # (n,) the same locations as complex x + iy
 
 
-def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray,
-                   stamp: np.ndarray | None = None, private: bool = False, seen: np.ndarray | None = None,
-                   with_stamp: bool = False):
-    """Per robot i, the relay candidate j (over the pairs (ci, cj), each j at most once per i) whose
-    vacancy report wins: the freshest `stamp` (if given), then the fewest `hop`s, then the lowest j;
-    -1 for a robot with no candidate. Two group extrema instead of a sort: hop (n + 1) + j orders by
-    (hop, j) exactly, and its minimum names j. `private`: candidate n + i is robot i's own memory
-    (relay_candidates); it ranks as i (i is never its own neighbour) and is returned as n + i.
-    `seen` (with `stamp`): per pair, a candidate whose report counts as never seen (stamp -inf).
-    `with_stamp`: also return each robot's winning stamp (-inf: none, or only reports of stamp -inf)."""
-    rank = cj % max(n, 1) if private else cj                                # n + i ranks as i
-    key = hop[cj] * (n + 1) + rank
-    freshest = None
+def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray, stamp: np.ndarray | None = None,
+                   own: tuple[np.ndarray, np.ndarray] | None = None, seen: np.ndarray | None = None,
+                   own_seen: np.ndarray | None = None, with_stamp: bool = False):
+    """Per robot i, the relay candidate whose vacancy report wins: the freshest `stamp` (if given), then the
+    fewest `hop`s, then the lowest index; -1 for a robot with no candidate. The candidates are the neighbours
+    j over the pairs (ci, cj) (i != j, each j at most once per i), read at `hop[j]`, `stamp[j]`, and with
+    `own` = (hop, stamp) per robot each robot's own report (`vacancy_memory`): it ranks as i (i is never
+    its own neighbour) and is returned as n + i. Two group extrema instead of a sort: hop (n + 1) + j orders
+    by (hop, j) exactly, and its minimum names j. `seen` (per pair, with `stamp`): the report counts as
+    stamp -inf, so it can win only where every candidate's stamp is -inf, which is no report at all;
+    `own_seen` (per robot): the own report is no candidate. `with_stamp`: also return each robot's freshest
+    stamp (-inf: none)."""
+    key = hop[cj] * (n + 1) + cj
+    none = (n + 1) ** 2                                                     # above every key: hop <= n, j < n
+    freshest = s_own = None
+    if own is not None:
+        own_key = own[0] * (n + 1) + np.arange(n)
+        if own_seen is not None:
+            own_key = np.where(own_seen, none, own_key)
     if stamp is not None:
         s = stamp[cj] if seen is None else np.where(seen, -np.inf, stamp[cj])
         freshest = np.full(n, -np.inf)
         np.maximum.at(freshest, ci, s)
+        if own is not None:
+            s_own = own[1] if own_seen is None else np.where(own_seen, -np.inf, own[1])
+            freshest = np.maximum(freshest, s_own)
+            own_key = np.where(s_own == freshest, own_key, none)
         alive = (s == freshest[ci]).nonzero()[0]
         ci, key = ci[alive], key[alive]
-    none = (n + 1) ** 2                                                     # above every key: hop <= n, j < n
     best = np.full(n, none)
     np.minimum.at(best, ci, key)
+    if own is not None:
+        best = np.minimum(best, own_key)
     won = np.where(best < none, best % (n + 1), -1)
-    if private:
-        won = np.where(won == np.arange(n), won + n, won)                   # i itself: its memory
+    if own is not None:
+        won = np.where(won == np.arange(n), won + n, won)                   # i itself: its own report
     return (won, freshest) if with_stamp else won
-
-
-def relay_candidates(heard: NeighbourPairs, n: int, memory: bool, private: bool = False
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """The (i, j) pairs whose report robot i may adopt: the neighbours it hears, and (`vacancy_memory`)
-    itself, so that a robot no neighbour reaches keeps its own last report; with `private` its own
-    report is candidate n + i (its memory) instead of i (its broadcast)."""
-    if memory:
-        return np.concatenate((heard.i, np.arange(n))), np.concatenate((heard.j, np.arange(n) + (n if private else 0)))
-    return heard.i, heard.j
 
 
 def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, state: MeanShiftState,
@@ -74,36 +75,43 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
                   own: VacancyReports | None = None, free: np.ndarray | None = None) -> VacancyReports:
     """This cycle's vacancy reports: a robot that sees a vacancy (a target in range with positive weight
     that is not the one it is on) reports the nearest one (hop 0, now); else it relays the winning report
-    of `freshest_relay` one hop older; else none. `own` (own_memory): each robot's own last report, which
-    it reads as its own relay candidate (vacancy_memory) instead of its broadcast as delivered. `free`:
-    (w > 0) & (dist > delta_1) per live pair, if known."""
+    of `freshest_relay` one hop older; else none. The candidates are the neighbours it hears and
+    (`vacancy_memory`) itself, so that a robot no neighbour reaches keeps its own last report: `own`
+    (own_memory) is that report from its memory, else its broadcast as delivered. `free`: (w > 0) &
+    (dist > delta_1) per live pair, if known."""
     if free is None:
         free = (w > 0) & (live.dist > p.delta_1)
     first = first_where(live.robot, free)                                   # nearest free target first
     seer = live.robot[first]                                                # the robots that see a vacancy
-    # every robot's report as candidate j, then (own_memory) its memory as candidate n + i: the candidate
-    # order (by index) counts it as i (freshest_relay), so ties resolve as with the broadcasts; last, a "none"
-    # report that relay -1 (no candidate) reads
-    memory = () if own is None else (own,)
-    hop_prev = np.concatenate((state.vacancy_hop, *(m.hop for m in memory), [n]))
-    stamp_prev = np.concatenate((state.vacancy_stamp, *(m.stamp for m in memory), [-np.inf]))
-    at_prev = np.concatenate((as_complex(state.vacancy_at), *(m.at_z for m in memory), [complex(np.nan, np.nan)]))
-    ci, cj = relay_candidates(heard, n, p.vacancy_memory, own is not None)
+    at_broadcast = as_complex(state.vacancy_at)
+    mine = (own.hop, own.stamp, own.at_z) if own is not None else (state.vacancy_hop, state.vacancy_stamp, at_broadcast)
+    # the reports as freshest_relay names them: j (a neighbour's broadcast), n + i (one's own), and last a
+    # "none" report that -1 (no candidate) reads
+    memory = mine if p.vacancy_memory else ((), (), ())
+    hop_prev = np.concatenate((state.vacancy_hop, memory[0], [n]))
+    stamp_prev = np.concatenate((state.vacancy_stamp, memory[1], [-np.inf]))
+    at_prev = np.concatenate((at_broadcast, memory[2], [complex(np.nan, np.nan)]))
+    ci, cj = heard.i, heard.j
     stamped = p.vacancy_relay == "stamped"
-    seen = None
+    seen = own_seen = None
     if p.vacancy_skip_seen:
         # a report of a vacancy inside i's own range is one i sees taken (else i would see it free and report
-        # it itself): not a candidate, so i adopts the next freshest instead of chasing it ("stamped": its
-        # stamp counts as -inf, so it can win only where every candidate is -inf, which is no report)
-        to = at_prev[cj] - as_complex(P)[ci]
-        seen = to.real * to.real + to.imag * to.imag <= (p.r_s - p.target_margin) ** 2   # nan: not seen
+        # it itself): no candidate, so i adopts the next freshest instead of chasing it
+        limit = (p.r_s - p.target_margin) ** 2
+        z = as_complex(P)
+        to = at_broadcast[cj] - z[ci]
+        seen = to.real * to.real + to.imag * to.imag <= limit              # nan (no report): not seen
+        if p.vacancy_memory:
+            to_own = mine[2] - z
+            own_seen = to_own.real * to_own.real + to_own.imag * to_own.imag <= limit
         if not stamped:
             keep = (~seen).nonzero()[0]
-            ci, cj = ci[keep], cj[keep]
+            ci, cj, seen = ci[keep], cj[keep], None
     # the candidate with the smallest broadcast vacancy hop count, ties to the lowest index ("hop"),
     # after the freshest report first ("stamped")
-    relay, freshest = freshest_relay(ci, cj, n, hop_prev, stamp_prev if stamped else None, own is not None,
-                                     seen, with_stamp=True)
+    relay, freshest = freshest_relay(ci, cj, n, state.vacancy_hop, state.vacancy_stamp if stamped else None,
+                                     (mine[0], mine[1]) if p.vacancy_memory else None, seen, own_seen,
+                                     with_stamp=True)
     relay_hop = hop_prev[relay]                                             # -1: the "none" report
     at_r = at_prev[relay]                                                   # its report, x + iy
     stamp_r = freshest if stamped else stamp_prev[relay]                    # the winner's stamp
