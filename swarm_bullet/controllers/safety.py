@@ -152,11 +152,8 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
             v = v_scaled
             speed = np.hypot(v[:, 0], v[:, 1])
         v_in = v_max
-    over = (speed > v_in).nonzero()[0]                                      # (18): |v_i| <= v_in
-    v = np.array(v, dtype=float, copy=True)
-    if len(over):
-        v[over] *= ((v_in[over] if np.ndim(v_in) else v_in) / np.maximum(speed[over], 1e-12))[:, None]
-    return v
+    factor = np.where(speed > v_in, v_in / np.maximum(speed, 1e-12), 1.0)       # (18)
+    return v * factor[:, None]
 
 
 def slide_stalled(v: np.ndarray, v_scaled: np.ndarray, stalled: np.ndarray, positions: np.ndarray, ni: np.ndarray,
