@@ -261,6 +261,13 @@ def test_run_starts_and_first_where():
     assert tables.first_where(robot, mask).tolist() == [1, 5]                  # robot 2 has no masked entry
 
 
+def _relay_rank(j: int, n: int, hop: np.ndarray, stamp: np.ndarray, with_stamp: bool) -> tuple:
+    """How freshest_relay orders candidate j: freshest stamp, fewest hops, lowest index (the own report
+    n + i ranks as i)."""
+    index = j - n if j >= n else j
+    return (-stamp[j], hop[j], index) if with_stamp else (hop[j], index)
+
+
 def test_freshest_relay_matches_brute_force():
     rng = np.random.default_rng(11)
     for _ in range(30):
@@ -279,9 +286,7 @@ def test_freshest_relay_matches_brute_force():
                 if not cands:
                     assert got[i] == -1
                     continue
-                by = (lambda j: j - n if j >= n else j)                     # the own report ranks as i
-                rank = (lambda j: (-stamp[j], hop[j], by(j))) if with_stamp else (lambda j: (hop[j], by(j)))
-                assert got[i] == min(cands, key=rank)
+                assert got[i] == min(cands, key=lambda j, n=n, h=hop, s=stamp, t=with_stamp: _relay_rank(j, n, h, s, t))
 
 
 # ---------------------------------------------------------------- variants, params

@@ -12,6 +12,7 @@ from swarm_bullet.controllers import meanshift_density as dens
 from swarm_bullet.controllers import safety
 from swarm_bullet.controllers.base import Sensed
 from swarm_bullet.controllers.meanshift_commit import keep_shifting
+from swarm_bullet.controllers.meanshift_tables import Moves
 from swarm_bullet.controllers.meanshift_failures import drop_covered_targets
 from swarm_bullet.controllers.meanshift_radio import approach_unheard
 from swarm_bullet.errors import InputError
@@ -116,9 +117,10 @@ def test_keep_shifting_continues_only_toward_a_target_still_free_and_nearest():
 
     def once(goal_before, holder_ok=True, w=w):
         goal, capturing, shifting = np.array([3]), np.array([True]), np.array([False])
-        mean_shift = np.zeros((1, 2))
-        keep_shifting(live, w, np.array([goal_before]), goal, capturing, shifting, mean_shift, 10.0,
+        mean_shift, moves = np.zeros((1, 2)), Moves(1)
+        keep_shifting(live, w, np.array([goal_before]), goal, capturing, shifting, moves,
                       lambda r, k, d: np.full(len(r), holder_ok))
+        moves.apply(mean_shift, 10.0)
         return goal[0], bool(shifting[0]), mean_shift[0]
 
     assert once(4)[:2] == (4, True) and np.allclose(once(4)[2], [-6.0, 0.0])   # committed: goes on to q_4

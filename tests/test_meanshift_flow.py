@@ -8,6 +8,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from swarm_bullet.controllers import meanshift as ms
+from swarm_bullet.controllers.meanshift_tables import Moves
 from swarm_bullet.controllers import meanshift_density as dens
 from swarm_bullet.controllers import meanshift_vacancy as vac
 from swarm_bullet.controllers.base import Sensed
@@ -35,9 +36,10 @@ def _capture(P, Q, p):
     density, _ = dens.local_density(P, ri, tk, td, len(P), p, with_occupancy=False)
     live = dens.live_pairs(P, Q, ri, tk, td, density, len(P), p)
     w = np.ones(len(live.robot))
-    mean_shift = np.zeros((len(P), 2))
-    out = ms.capture_and_shift(live, w, np.zeros(len(P)), np.zeros(len(w)), mean_shift, np.full(len(P), len(P)),
-                               1.0, ms.capture_gains(nb, len(P), p), len(P), p, P, Q, nb)
+    mean_shift, moves = np.zeros((len(P), 2)), Moves(len(P))
+    out = ms.capture_and_shift(live, w, np.zeros(len(P)), np.zeros(len(w)), moves, np.full(len(P), len(P)),
+                               1.0, len(P), p, P, Q, nb)
+    moves.apply(mean_shift, ms.capture_gains(nb, len(P), p))
     return out, mean_shift
 
 
@@ -96,24 +98,19 @@ def test_shift_follow_moves_onto_the_target_a_shifting_neighbour_leaves():
     nb, ri, tk, td, _ = ms.sense(P, target_tree, p)
     grad = np.array([[1.0, 0.0], [1.0, 0.0]])                              # away from the blocked robots at -x
     capturing, shifting = np.array([True, False]), np.array([False, True])
-    mean_shift = np.zeros((2, 2))
+    moves = Moves(2)
     args = (P, Q, nb, nb, ms.SensedTargets(ri, tk, td, p.r_s, target_tree))
-    rest = (grad, np.ones(2), capturing.copy(), shifting.copy(), mean_shift, np.array([1, 2]), 1.0, p.kappa_rho, 2, p)
+    rest = (grad, np.ones(2), capturing.copy(), shifting.copy(), moves, np.array([1, 2]), 1.0, 2, p)
     ms.follow_shifts(*args, np.array([False, True]), *rest)
     assert rest[3].tolist() == [True, True] and not rest[2][0]
-    assert np.allclose(mean_shift[0], p.kappa_rho * (Q[1] - P[0]))
-    still = np.zeros((2, 2))
-    ms.follow_shifts(*args, np.array([False, False]), grad, np.ones(2), capturing.copy(),
-                     shifting.copy(), still, np.array([1, 2]), 1.0, p.kappa_rho, 2, p)
-    assert np.all(still == 0)                                             # nobody ahead is leaving: no move
-    ring = np.zeros((2, 2))
-    ms.follow_shifts(*args, np.array([False, True]), grad, np.ones(2), capturing.copy(),
-                     shifting.copy(), ring, np.array([2, 2]), 1.0, p.kappa_rho, 2, p)
-    assert np.all(ring == 0)                                              # the leaver's hop count is not above 0's
-    back = np.zeros((2, 2))
-    ms.follow_shifts(*args, np.array([False, True]), -grad, np.ones(2), capturing.copy(),
-                     shifting.copy(), back, np.array([1, 2]), 1.0, p.kappa_rho, 2, p)
-    assert np.all(back == 0)                                              # the leaver is toward the blocked side
+    assert moves.moved.tolist() == [True, False] and np.isclose(moves.offset[0], complex(*(Q[1] - P[0])))
+    for leaving, gradient, hops in (([False, False], grad, [1, 2]),     # nobody ahead is leaving: no move
+                                    ([False, True], grad, [2, 2]),      # the leaver's hop count is not above 0's
+                                    ([False, True], -grad, [1, 2])):    # the leaver is toward the blocked side
+        still = Moves(2)
+        ms.follow_shifts(*args, np.array(leaving), gradient, np.ones(2), capturing.copy(), shifting.copy(), still,
+                         np.array(hops), 1.0, 2, p)
+        assert not still.moved.any()
 
 
 def test_one_robot_wide_strand_converges_without_contact():

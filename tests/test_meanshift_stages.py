@@ -10,6 +10,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from swarm_bullet.controllers import meanshift as ms
+from swarm_bullet.controllers.meanshift_tables import Moves
 from swarm_bullet.controllers import meanshift_density as dens
 from swarm_bullet.controllers import meanshift_vacancy as vac
 
@@ -102,14 +103,16 @@ def test_capture_goes_straight_onto_the_nearest_free_target_and_shift_leaves_it(
     live = dens.live_pairs(P, Q, ri, tk, td, density, 1, p)
     w = np.ones(len(live.robot))
     cos = np.sign(live.offset.real)                                        # the cosines for a gradient along +x
-    mean_shift = np.zeros((1, 2))
-    captured, _ = ms.capture_and_shift(live, w, np.ones(1), cos, mean_shift, np.array([1]), 1.0, p.kappa_rho, 1, p)
+    mean_shift, moves = np.zeros((1, 2)), Moves(1)
+    captured, _ = ms.capture_and_shift(live, w, np.ones(1), cos, moves, np.array([1]), 1.0, 1, p)
+    moves.apply(mean_shift, p.kappa_rho)
     assert captured[0] and np.allclose(mean_shift[0], p.kappa_rho * (Q[0] - P[0]))   # h_i = n: no shift
-    mean_shift = np.zeros((1, 2))
-    shifted, moved = ms.capture_and_shift(live, w, np.ones(1), cos, mean_shift, np.array([0]), 1.0, p.kappa_rho, 2, p)
+    mean_shift, moves = np.zeros((1, 2)), Moves(1)
+    shifted, moved = ms.capture_and_shift(live, w, np.ones(1), cos, moves, np.array([0]), 1.0, 2, p)
+    moves.apply(mean_shift, p.kappa_rho)
     assert not shifted[0] and moved[0] and np.allclose(mean_shift[0], p.kappa_rho * (Q[1] - P[0]))  # onto the +x target
-    none, _ = ms.capture_and_shift(live, w, np.ones(1), cos, np.zeros((1, 2)), np.array([0]), 1.0, 2.0, 2,
-                                ms.MeanShiftParams(capture=False, capture_unique=False))
+    none, _ = ms.capture_and_shift(live, w, np.ones(1), cos, Moves(1), np.array([0]), 1.0, 2,
+                                   ms.MeanShiftParams(capture=False, capture_unique=False))
     assert not none.any()
 
 

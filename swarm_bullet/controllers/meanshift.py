@@ -58,7 +58,7 @@ from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
 from .meanshift_spares import law_targets
 from .meanshift_capture import capture_and_shift, capture_gains, follow_shifts, nearest_holder
-from .meanshift_tables import NeighbourPairs, SensedTargets
+from .meanshift_tables import Moves, NeighbourPairs, SensedTargets
 from .meanshift_vacancy import (
     VacancyReports,
     vacancy_escape,
@@ -513,14 +513,16 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     clear = group_min(nb.dist, nb.i, n, empty=np.inf) if p.capture_unique or p.capture_gain > 0 else None
     gain = capture_gains(nb, n, p, active if failed else None, clear)
     goal = np.full(n, -1, np.int64) if p.shift_commit else None
-    capturing, shifting = capture_and_shift(live, w, gnorm, cos, mean_shift, h_own, state.spacing, gain, n, p,
+    moves = Moves(n)                                                        # straight onto a target
+    capturing, shifting = capture_and_shift(live, w, gnorm, cos, moves, h_own, state.spacing, n, p,
                                             P, Q, nb, goal, clear, free)
     if p.shift_follow and p.shift_angle > 0 and p.capture:
         follow_shifts(P, Q, heard, nb, sensed_targets, state.shifting, grad, gnorm, capturing, shifting,
-                      mean_shift, h_prev, state.spacing, gain, n, p, goal, h_own, clear)
+                      moves, h_prev, state.spacing, n, p, goal, h_own, clear)
     if goal is not None and state.shift_goal is not None:
-        keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, mean_shift, gain,
+        keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, moves,
                       lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n, clear))
+    moves.apply(mean_shift, gain)                                           # at the capture gain
     outside = ~has_targets
     guidance = guidance_velocity(P, Q, outside, state.target_tree, p)      # (12)-(13)
 

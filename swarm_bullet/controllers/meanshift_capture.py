@@ -19,7 +19,7 @@ from .meanshift_tables import (
     NeighbourPairs,
     SensedTargets,
     first_where,
-    gain_of,
+    Moves,
     heard_value,
     nearest_target,
     neighbours_to_targets,
@@ -29,8 +29,8 @@ from .meanshift_tables import (
 if TYPE_CHECKING:
     from .meanshift import MeanShiftParams
 
-def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np.ndarray, mean_shift: np.ndarray,
-                      h_prev: np.ndarray, spacing: float, gain: Any, n: int, p: MeanShiftParams,
+def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np.ndarray, moves: Moves,
+                      h_prev: np.ndarray, spacing: float, n: int, p: MeanShiftParams,
                       P: np.ndarray | None = None, Q: np.ndarray | None = None, nb: NeighbourPairs | None = None,
                       goal: np.ndarray | None = None, clear: np.ndarray | None = None, free: np.ndarray | None = None
                       ) -> tuple[np.ndarray, np.ndarray]:
@@ -38,8 +38,8 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
     (a live pair) treats it as its own and goes straight onto it: no parking between two free targets,
     no flipping. Shift: a capturing robot with a blocked robot within reach (h_i < n) that sees a free
     target within shift_angle of its hop gradient (8) moves onto that one instead, so the vacancy walks
-    toward the blocked robots. Both move at `gain` (q_k - p_i) (`capture_gain`: a number or one per robot).
-    Overwrites those robots' rows of `mean_shift`; returns ("capturing", "shifting") per robot.
+    toward the blocked robots. Both are recorded in `moves` (each robot later moves at the capture gain
+    times q_k - p_i, capture_gains); returns ("capturing", "shifting") per robot.
     `capture_unique` (needs P, Q, nb): a robot captures only a target it is the nearest robot to
     (ties to the lower index). `goal`: if given, the target each capturing or shifting robot moves onto
     is written into it. `clear`: each robot's nearest-neighbour distance, if known (nearest_holder). `free`:
@@ -69,7 +69,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
             if not win.all():
                 first = first[win]
         robots = ri[first]
-        mean_shift[robots] = gain_of(gain, robots) * oz[first].view(float).reshape(-1, 2)
+        moves.set(robots, oz[first])
         capturing[robots] = True
         if goal is not None:
             goal[robots] = live.target[first]
@@ -80,7 +80,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
         if cand.any():
             first = first_where(ri, cand)
             robots = ri[first]
-            mean_shift[robots] = gain_of(gain, robots) * oz[first].view(float).reshape(-1, 2)
+            moves.set(robots, oz[first])
             capturing[robots] = False
             shifting[robots] = True
             if goal is not None:
@@ -126,7 +126,7 @@ def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams, active: np.nda
 
 def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: NeighbourPairs, targets: SensedTargets,
                   shifting_before: np.ndarray, grad: np.ndarray, gnorm: np.ndarray, capturing: np.ndarray,
-                  shifting: np.ndarray, mean_shift: np.ndarray, h_prev: np.ndarray, spacing: float, gain: Any,
+                  shifting: np.ndarray, moves: Moves, h_prev: np.ndarray, spacing: float,
                   n: int, p: MeanShiftParams, goal: np.ndarray | None = None, h_own: np.ndarray | None = None,
                   clear: np.ndarray | None = None) -> None:
     """`shift_follow` (improved): a settled robot that would shift (capturing, a blocked robot within reach,
@@ -136,7 +136,7 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     target lies within shift_angle of its hop gradient (8). The robots of a strand then move up together,
     one hop per cycle, instead of each waiting until the target ahead looks free. Only a j whose broadcast
     hop count is above i's own is followed: h rises strictly along every chain of followers, so they
-    cannot form a ring that circulates for good (seen in a maze). Updates `mean_shift`, `capturing` and
+    cannot form a ring that circulates for good (seen in a maze). Updates `moves`, `capturing` and
     `shifting` in place; `shifting_before`: last cycle's "shifting" broadcasts; `nb`, `targets`: the sensed
     neighbour and target pairs; `h_prev`: the hop counts the neighbours broadcast, `h_own`: each robot's own last h_i
     (own_memory; None: h_prev); `clear`: as for nearest_holder. The candidates start from the few shifting
@@ -177,7 +177,7 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     ok = ok[np.lexsort((d[ok], i[ok]))]                                     # per robot, the nearest such target
     first = ok[run_firsts(i[ok])]
     robots = i[first]
-    mean_shift[robots] = gain_of(gain, robots) * o[first].view(float).reshape(-1, 2)
+    moves.set(robots, o[first])
     capturing[robots] = False
     shifting[robots] = True
     if goal is not None:

@@ -10,23 +10,23 @@ bias and with a 1.2 m radio on the dna). Committing to the shift breaks it.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 
 from .meanshift_density import LivePairs
-from .meanshift_tables import gain_of
+from .meanshift_tables import Moves
 
 
 def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray, goal: np.ndarray,
-                  capturing: np.ndarray, shifting: np.ndarray, mean_shift: np.ndarray, gain: Any,
+                  capturing: np.ndarray, shifting: np.ndarray, moves: Moves,
                   holder: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]) -> None:
     """A robot that shifted toward target k last cycle (`shift_goal_before`, -1: none), is not shifting
-    this cycle and is not now capturing k itself, keeps moving onto k at the capture `gain` while k is
+    this cycle and is not now capturing k itself, keeps moving onto k (recorded in `moves`) while k is
     still free in its view (a live pair of positive weight (15)) and no neighbour is nearer k
     (`holder(robots, targets, dist)`: meanshift.nearest_holder, asked only where `live.holder` leaves a doubt; else
     two robots equally near one target, one capturing and one committed to it, press on each other for good). Updates `goal`, `capturing`,
-    `shifting` and `mean_shift` in place."""
+    `shifting` and `moves` in place."""
     ri = live.robot
     going = (shift_goal_before >= 0) & ~shifting & (goal != shift_goal_before)    # per robot: few
     if not len(ri) or not going.any():
@@ -45,7 +45,7 @@ def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray,
         won[doubt] = holder(ri[first[doubt]], live.target[first[doubt]], live.dist[first[doubt]])
     first = first[won]
     robots = ri[first]
-    mean_shift[robots] = gain_of(gain, robots) * live.offset[first].view(float).reshape(-1, 2)
+    moves.set(robots, live.offset[first])
     capturing[robots] = False
     shifting[robots] = True
     goal[robots] = live.target[first]

@@ -140,7 +140,23 @@ def neighbours_to_targets(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robo
     return sel, c, j, np.hypot(to[:, 0], to[:, 1])
 
 
-def gain_of(gain, robots: np.ndarray):
-    """The capture gain for these robots, shaped to scale their (m, 2) velocities: a number as it is, or
-    the rows of a per-robot array."""
-    return gain[robots][:, None] if np.ndim(gain) else gain
+class Moves:
+    """The robots that go straight onto a target this cycle (capture, shift, follow, commit) and each one's
+    offset q_k - p_i (x + iy). A later stage's move replaces an earlier one; `apply` then sets those
+    robots' v^p to gain (q_k - p_i) at once (meanshift_capture.capture_gains)."""
+
+    def __init__(self, n: int) -> None:
+        self.moved = np.zeros(n, bool)
+        self.offset = np.empty(n, complex)
+
+    def set(self, robots: np.ndarray, offsets: np.ndarray) -> None:
+        self.moved[robots] = True
+        self.offset[robots] = offsets
+
+    def apply(self, mean_shift: np.ndarray, gain: Any) -> None:
+        """Overwrite the moved robots' rows of `mean_shift` with gain (q_k - p_i) (`gain`: a number or one
+        per robot)."""
+        robots = self.moved.nonzero()[0]
+        if len(robots):
+            scale = gain[robots][:, None] if np.ndim(gain) else gain
+            mean_shift[robots] = scale * self.offset[robots].view(float).reshape(-1, 2)
