@@ -449,7 +449,7 @@ def mean_shift_velocity(live: LivePairs, w: np.ndarray, n: int, p: MeanShiftPara
     if p.distance_bandwidth > 0:                                            # w >= 0: only w > 0 can change
         pos = w.nonzero()[0]
         tp = live.dist[pos]
-        w[pos] *= np.exp(-(tp * tp) / (2.0 * p.distance_bandwidth ** 2))
+        w[pos] *= np.exp((tp * tp) / (-2.0 * p.distance_bandwidth ** 2))  # = -(d d) / (2 b^2), bit for bit
     ri, ox, oy = live.robot, live.offset.real, live.offset.imag
     wsum = np.bincount(ri, weights=w, minlength=n)
     positive = wsum > 0

@@ -24,7 +24,7 @@ def weight(z: np.ndarray) -> np.ndarray:
 
 def gaussian(d: np.ndarray, sigma: float) -> np.ndarray:
     """exp(-d^2 / (2 sigma^2)): g(d) of eq. (5) for d <= r_s (pairs already known to be within r_s)."""
-    return np.exp(-(d * d) / (2.0 * sigma * sigma))
+    return np.exp((d * d) / (-2.0 * sigma * sigma))                         # = -(d d) / (2 sigma^2), bit for bit
 
 
 def influence(d: np.ndarray, sigma: float, r_s: float) -> np.ndarray:
@@ -65,7 +65,8 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
     group_start = run_starts(tk_s, firsts)                                  # first entry of each one's group
     if p.density_rule == "closer":
         # strictly nearer robots only: those before the first entry at the same distance (a tie: neither counts)
-        count = run_starts(key_s) - group_start
+        key_firsts = run_firsts(key_s)                                      # all true: no tie at all
+        count = (index if key_firsts.all() else run_starts(key_s, key_firsts)) - group_start
     else:
         count = index - group_start                                         # every earlier entry; mirrored below
     g = p.kappa_1 * gaussian(td_s, p.sigma)                                 # kappa_1 g(||p_j - q_k||), (5): all within r_s

@@ -140,7 +140,7 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         o = _offsets_of(near, positions, ni, nj, offsets)
         vz = as_complex(v)[i]
         # v_i . (p_j - p_i) / d_ij
-        closing = -(vz.real * o.real + vz.imag * o.imag) * (1.0 / np.maximum(d, 1e-12))
+        closing = (vz.real * o.real + vz.imag * o.imag) * (-1.0 / np.maximum(d, 1e-12))   # = -(.) (1 / d)
         allowed = margin * np.maximum(d - 2.0 * r_body - clearance, 0.0) / (2.0 * dt)
         bind = (closing > allowed).nonzero()[0]
         if len(bind):
