@@ -523,19 +523,10 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, moves,
                       lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n, clear))
     moves.apply(mean_shift, gain)                                           # at the capture gain
-    outside = ~has_targets
-    guidance = guidance_velocity(P, Q, outside, state.target_tree, p)      # (12)-(13)
+    guidance = guidance_velocity(P, Q, ~has_targets, state.target_tree, p)  # (12)-(13)
 
-    if p.vacancy_speed > 0:
-        reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report, free)
-        stuck = (has_targets & ~positive) | (outside if p.vacancy_guidance else False)
-        escape = vacancy_escape(P, reports, stuck, state, heard, n, p)
-        if p.earshot_speed > 0 and sensed.comm_range is not None:
-            waiting = has_targets & ~positive & ~np.isfinite(reports.at_z.real)
-            escape += approach_unheard(P, Q, waiting, nb, sensed.comm_range, state.target_tree, p.earshot_speed)
-    else:
-        reports = VacancyReports(state.vacancy_hop, state.vacancy_at, state.vacancy_stamp, None)
-        escape = np.zeros((n, 2))
+    reports, escape = relay_and_escape(P, Q, live, w, free, state, heard, nb, sensed, has_targets, positive,
+                                       own_report, n, p)
     escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
     if escaping.any():
         if p.escape_yields:
@@ -557,6 +548,25 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                              shift_goal=None if goal is None else np.where(shifting, goal, -1),
                              hop_stamp=np.full(n, float(sensed.t)) if p.hop_age else None,
                              **(own_memory_of(h_new, reports) if p.own_memory else {}))
+
+
+def relay_and_escape(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, free: np.ndarray,
+                     state: MeanShiftState, heard: NeighbourPairs, nb: NeighbourPairs, sensed: Sensed,
+                     has_targets: np.ndarray, positive: np.ndarray, own_report: VacancyReports | None, n: int,
+                     p: MeanShiftParams) -> tuple[VacancyReports, np.ndarray]:
+    """This cycle's vacancy reports and the escape velocity (meanshift_vacancy; with vacancy_speed 0, the
+    reports as broadcast and no escape): a stuck robot (no positive weight, or with vacancy_guidance no
+    target in view) heads for the vacancy its report names, and (earshot_speed, a radio shorter than r_s)
+    a waiting robot moves toward its nearest target while it cannot hear that target's holder."""
+    if p.vacancy_speed <= 0:
+        return VacancyReports(state.vacancy_hop, state.vacancy_at, state.vacancy_stamp, None), np.zeros((n, 2))
+    reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report, free)
+    stuck = (has_targets & ~positive) | (~has_targets if p.vacancy_guidance else False)
+    escape = vacancy_escape(P, reports, stuck, state, heard, n, p)
+    if p.earshot_speed > 0 and sensed.comm_range is not None:
+        waiting = has_targets & ~positive & ~np.isfinite(reports.at_z.real)
+        escape += approach_unheard(P, Q, waiting, nb, sensed.comm_range, state.target_tree, p.earshot_speed)
+    return reports, escape
 
 
 def avoided_pairs(nb: NeighbourPairs, capturing: np.ndarray, active: np.ndarray, p: MeanShiftParams,
