@@ -1,7 +1,6 @@
 """The shortcuts that keep the mean-shift step cheap give the same answers as the plain computations
-they stand for: the table helpers against numpy / cKDTree, nearest_holder with and without its
-nearest-neighbour filter and against the "beyond doubt (not) the nearest robot" marks, and whole runs with
-those marks turned off."""
+they stand for: the table helpers against numpy / cKDTree, nearest_holder against the "beyond doubt (not)
+the nearest robot" marks, and whole runs with those marks turned off."""
 
 from __future__ import annotations
 
@@ -13,7 +12,6 @@ from swarm_bullet.controllers import meanshift as ms
 from swarm_bullet.controllers import meanshift_density as dens
 from swarm_bullet.controllers import meanshift_tables as tables
 from swarm_bullet.controllers.base import Sensed
-from swarm_bullet.controllers.safety import group_min
 from swarm_bullet.placement import start_positions
 from swarm_bullet.shapes import make_shape
 
@@ -51,17 +49,12 @@ def test_nearest_target_matches_the_tree_query(within):
 
 
 @pytest.mark.parametrize("ties", [False, True])
-def test_nearest_holder_filter_and_holder_marks_agree_with_the_full_check(ties):
+def test_holder_marks_agree_with_nearest_holder(ties):
     p = ms.MeanShiftParams()
     for seed in range(6):
         P, Q = _scene(seed, ties=ties)
         n = len(P)
         nb, ri, tk, td, _ = ms.sense(P, cKDTree(Q), p)
-        clear = group_min(nb.dist, nb.i, n, empty=np.inf)
-        first = tables.first_where(ri[np.lexsort((td, ri))], np.ones(len(ri), bool))   # one pair per robot
-        order = np.lexsort((td, ri))[first]
-        full = ms.nearest_holder(nb, P, Q, ri[order], tk[order], td[order], n)
-        assert np.array_equal(ms.nearest_holder(nb, P, Q, ri[order], tk[order], td[order], n, clear), full)
         _, _, marks = dens.local_density(P, ri, tk, td, n, p, with_occupancy=False, saturate=True, with_holder=True)
         every = np.arange(len(ri))
         holder = np.array([ms.nearest_holder(nb, P, Q, ri[e:e + 1], tk[e:e + 1], td[e:e + 1], n)[0] for e in every])

@@ -510,18 +510,17 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                                              has_targets, n, p)             # (7)-(10), (15)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
-    clear = group_min(nb.dist, nb.i, n, empty=np.inf) if p.capture_unique or p.capture_gain > 0 else None
-    gain = capture_gains(nb, n, p, active if failed else None, clear)
+    gain = capture_gains(nb, n, p, active if failed else None)
     goal = np.full(n, -1, np.int64) if p.shift_commit else None
     moves = Moves(n)                                                        # straight onto a target
     capturing, shifting = capture_and_shift(live, w, gnorm, cos, moves, h_own, state.spacing, n, p,
-                                            P, Q, nb, goal, clear, free)
+                                            P, Q, nb, goal, free)
     if p.shift_follow and p.shift_angle > 0 and p.capture:
         follow_shifts(P, Q, heard, nb, sensed_targets, state.shifting, grad, gnorm, capturing, shifting,
-                      moves, h_prev, state.spacing, n, p, goal, h_own, clear)
+                      moves, h_prev, state.spacing, n, p, goal, h_own)
     if goal is not None and state.shift_goal is not None:
         keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, moves,
-                      lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n, clear))
+                      lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n))
     moves.apply(mean_shift, gain)                                           # at the capture gain
     guidance = guidance_velocity(P, Q, ~has_targets, state.target_tree, p)  # (12)-(13)
 

@@ -32,8 +32,7 @@ if TYPE_CHECKING:
 def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np.ndarray, moves: Moves,
                       h_prev: np.ndarray, spacing: float, n: int, p: MeanShiftParams,
                       P: np.ndarray | None = None, Q: np.ndarray | None = None, nb: NeighbourPairs | None = None,
-                      goal: np.ndarray | None = None, clear: np.ndarray | None = None, free: np.ndarray | None = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
+                      goal: np.ndarray | None = None, free: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Capture (improved): a robot within the capture radius of a target that no nearer neighbour holds
     (a live pair) treats it as its own and goes straight onto it: no parking between two free targets,
     no flipping. Shift: a capturing robot with a blocked robot within reach (h_i < n) that sees a free
@@ -42,8 +41,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
     times q_k - p_i, capture_gains); returns ("capturing", "shifting") per robot.
     `capture_unique` (needs P, Q, nb): a robot captures only a target it is the nearest robot to
     (ties to the lower index). `goal`: if given, the target each capturing or shifting robot moves onto
-    is written into it. `clear`: each robot's nearest-neighbour distance, if known (nearest_holder). `free`:
-    (w > 0) & (dist > delta_1) per live pair, if known."""
+    is written into it. `free`: (w > 0) & (dist > delta_1) per live pair, if known."""
     capturing = np.zeros(n, bool)
     shifting = np.zeros(n, bool)
     if not p.capture:
@@ -64,8 +62,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
                 mark = live.holder[first]
                 win, doubt = ~check | (mark > 0), (check & (mark == 0)).nonzero()[0]
             if len(doubt):
-                win[doubt] = nearest_holder(nb, P, Q, ri[first[doubt]], live.target[first[doubt]], td[first[doubt]], n,
-                                            clear)
+                win[doubt] = nearest_holder(nb, P, Q, ri[first[doubt]], live.target[first[doubt]], td[first[doubt]], n)
             if not win.all():
                 first = first[win]
         robots = ri[first]
@@ -89,46 +86,35 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
 
 
 def nearest_holder(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.ndarray, targets: np.ndarray,
-                   dist: np.ndarray, n: int, clear: np.ndarray | None = None) -> np.ndarray:
+                   dist: np.ndarray, n: int) -> np.ndarray:
     """Per (robot i, target k) (one per robot): is no neighbour of i nearer q_k, or as near with a lower
     index? A robot at least as near q_k as i is within 2 ||q_k - p_i|| of i, so within r_s for a target
-    in the capture radius: the neighbour pairs N_i hold every rival. `clear` (optional): each robot's
-    distance to its nearest neighbour; a robot with none within 2 ||q_k - p_i|| (plus 1e-8 m for the tie
-    width and rounding) has no rival, and its pairs are not read."""
-    if clear is not None:
-        check = (clear[robots] <= 2.0 * dist + 1e-8).nonzero()[0]
-        won = np.ones(len(robots), bool)
-        if len(check):
-            won[check] = nearest_holder(nb, P, Q, robots[check], targets[check], dist[check], n)
-        return won
+    in the capture radius: the neighbour pairs N_i hold every rival."""
     _, c, j, d_j = neighbours_to_targets(nb, P, Q, robots, targets, n)
     beaten = (d_j < dist[c] - 1e-9) | ((np.abs(d_j - dist[c]) <= 1e-9) & (j < robots[c]))
     return np.bincount(c, weights=beaten, minlength=len(robots)) == 0
 
 
-def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams, active: np.ndarray | None = None,
-                  clear: np.ndarray | None = None) -> Any:
+def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams, active: np.ndarray | None = None) -> Any:
     """The gain of the capture and shift moves: kappa_rho (14), or `capture_gain` for a robot with no
     neighbour within r_avoid (with one, avoidance (16) must still win against the pull onto a target that
     both robots are equally near, or the two press on each other for good). `active` (capture_past_failed):
-    failed neighbours do not count (they cannot press). `clear`: each robot's nearest-neighbour distance,
-    if known (then, with every neighbour counting, a robot is crowded iff it is below r_avoid)."""
+    failed neighbours do not count (they cannot press)."""
     if p.capture_gain <= 0:
         return p.kappa_rho
-    if active is None and clear is not None:
-        return np.where(clear < p.r_avoid, p.kappa_rho, p.capture_gain)
     close = nb.dist < p.r_avoid
     if active is not None:
         close &= active[nb.j]
-    crowded = np.bincount(nb.i[close], minlength=n) > 0
+    crowded = np.zeros(n, bool)
+    crowded[nb.i[close]] = True
     return np.where(crowded, p.kappa_rho, p.capture_gain)
 
 
 def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: NeighbourPairs, targets: SensedTargets,
                   shifting_before: np.ndarray, grad: np.ndarray, gnorm: np.ndarray, capturing: np.ndarray,
                   shifting: np.ndarray, moves: Moves, h_prev: np.ndarray, spacing: float,
-                  n: int, p: MeanShiftParams, goal: np.ndarray | None = None, h_own: np.ndarray | None = None,
-                  clear: np.ndarray | None = None) -> None:
+                  n: int, p: MeanShiftParams, goal: np.ndarray | None = None, h_own: np.ndarray | None = None
+                  ) -> None:
     """`shift_follow` (improved): a settled robot that would shift (capturing, a blocked robot within reach,
     h_i < n) also moves onto an adjacent target (within 1.5 l) that a neighbour j broadcast last cycle it is
     leaving ("shifting") and is still on (j's nearest target, within the capture radius, with j the robot
@@ -139,7 +125,7 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     cannot form a ring that circulates for good (seen in a maze). Updates `moves`, `capturing` and
     `shifting` in place; `shifting_before`: last cycle's "shifting" broadcasts; `nb`, `targets`: the sensed
     neighbour and target pairs; `h_prev`: the hop counts the neighbours broadcast, `h_own`: each robot's own last h_i
-    (own_memory; None: h_prev); `clear`: as for nearest_holder. The candidates start from the few shifting
+    (own_memory; None: h_prev). The candidates start from the few shifting
     neighbours (a leaver heard by several robots is looked up once per pair)."""
     h_own = h_prev if h_own is None else h_own
     if not shifting_before.any():
@@ -163,7 +149,7 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
         doubt = still
     on = doubt.nonzero()[0]
     if len(on):
-        still[on] = nearest_holder(nb, P, Q, j[on], k_on[on], d_on[on], n, clear)   # ... if it is its nearest robot
+        still[on] = nearest_holder(nb, P, Q, j[on], k_on[on], d_on[on], n)   # ... if it is its nearest robot
     keep = still.nonzero()[0]
     i, j, k = i[keep], j[keep], k_on[keep]
     o = as_complex(Q)[k] - as_complex(P)[i]                                 # q_k - p_i
