@@ -70,6 +70,7 @@ from .safety import (
     avoidance_velocity,
     bound_velocity,
     columns,
+    filled,
     group_min,
     neighbour_pairs,
 )
@@ -511,7 +512,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
     gain = capture_gains(nb, n, p, active if failed else None)
-    goal = np.full(n, -1, np.int64) if p.shift_commit else None
+    goal = filled(n, -1, np.int64) if p.shift_commit else None
     moves = Moves(n)                                                        # straight onto a target
     capturing, shifting = capture_and_shift(live, w, gnorm, cos, moves, h_own, state.spacing, n, p,
                                             P, Q, nb, goal, free)

@@ -11,6 +11,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .safety import filled
+
 
 def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int) -> tuple[np.ndarray, np.ndarray]:
     """The order that sorts entries by (group, dist), for integer groups in [0, groups) and distances in [0, r_s],
@@ -108,9 +110,9 @@ def nearest_target(sensed: SensedTargets, P: np.ndarray, robots: np.ndarray, n: 
     (inf, -1, -1) for a robot with none and for the robots not asked about. Read from the sensed pairs when
     `within` <= r_s (they hold every target within r_s, with the distances the tree's nearest-neighbour query
     returns; exact ties go to the lower target index), else from the tree (pair index -1)."""
-    dist = np.full(n, np.inf)
-    target = np.full(n, -1, np.int64)
-    pair = np.full(n, -1, np.int64)
+    dist = filled(n, np.inf)
+    target = filled(n, -1, np.int64)
+    pair = filled(n, -1, np.int64)
     if within > sensed.r_s:
         d, k = sensed.tree.query(P[robots])
         near = (d <= within).nonzero()[0]
@@ -132,7 +134,7 @@ def neighbours_to_targets(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robo
     """For chosen `robots` (each with one target, `targets`): every neighbour pair (i, j) whose i is one of
     them, as (sel, c, j, d_j): the pairs' indices into `nb`, the position of i in `robots`, the neighbour j,
     and ||q_k - p_j|| for i's target k."""
-    slot = np.full(n, -1)
+    slot = filled(n, -1, np.int64)
     slot[robots] = np.arange(len(robots))
     sel = (slot[nb.i] >= 0).nonzero()[0]
     c, j = slot[nb.i[sel]], nb.j[sel]

@@ -16,7 +16,7 @@ import numpy as np
 
 from .meanshift_density import LivePairs
 from .meanshift_tables import NeighbourPairs, first_where
-from .safety import as_complex, columns
+from .safety import as_complex, columns, filled
 
 if TYPE_CHECKING:
     from .meanshift import MeanShiftParams, MeanShiftState
@@ -52,7 +52,7 @@ def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray, stam
             own_key = np.where(own_seen, none, own_key)
     if stamp is not None:
         s = stamp[cj] if seen is None else np.where(seen, -np.inf, stamp[cj])
-        freshest = np.full(n, -np.inf)
+        freshest = filled(n, -np.inf)
         np.maximum.at(freshest, ci, s)
         if own is not None:
             s_own = own[1] if own_seen is None else np.where(own_seen, -np.inf, own[1])
@@ -60,7 +60,7 @@ def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray, stam
             own_key = np.where(s_own == freshest, own_key, none)
         alive = (s == freshest[ci]).nonzero()[0]
         ci, key = ci[alive], key[alive]
-    best = np.full(n, none)
+    best = filled(n, none, np.int64)
     np.minimum.at(best, ci, key)
     if own is not None:
         best = np.minimum(best, own_key)

@@ -18,7 +18,14 @@ BOUNDS = ("paper", "pairwise", "slide")
 
 def as_complex(positions: np.ndarray) -> np.ndarray:
     """(n, 2) points as n complex numbers x + iy (a view when `positions` is a C-contiguous float array)."""
-    return np.ascontiguousarray(positions, dtype=float).view(complex).reshape(-1)
+    return np.ascontiguousarray(positions, dtype=float).view(complex).ravel()
+
+
+def filled(n: int, value, dtype=float) -> np.ndarray:
+    """np.full(n, value, dtype) with less overhead (empty, then fill)."""
+    out = np.empty(n, dtype)
+    out.fill(value)
+    return out
 
 
 def neighbour_pairs(positions: np.ndarray, r_s: float, tree: cKDTree | None = None, offsets: bool = False
@@ -42,7 +49,7 @@ def neighbour_pairs(positions: np.ndarray, r_s: float, tree: cKDTree | None = No
 
 def group_min(values: np.ndarray, groups: np.ndarray, n: int, empty: float) -> np.ndarray:
     """Per-robot minimum of `values` grouped by robot index (`empty` where a robot has none)."""
-    out = np.full(n, empty, dtype=float)
+    out = filled(n, empty)
     np.minimum.at(out, groups, values)
     return out
 
