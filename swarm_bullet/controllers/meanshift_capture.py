@@ -9,6 +9,7 @@ no nearer neighbour holds straight onto it, and let a settled robot step deeper 
 
 from __future__ import annotations
 
+import functools
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -28,6 +29,13 @@ from .meanshift_tables import (
 
 if TYPE_CHECKING:
     from .meanshift import MeanShiftParams
+
+@functools.lru_cache(maxsize=8)
+def cos_of_degrees(angle: float) -> float:
+    """cos of an angle in degrees, as np.cos(np.radians(angle)) gives it (the shift's angle limit: the same
+    few values every step)."""
+    return float(np.cos(np.radians(angle)))
+
 
 def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np.ndarray, moves: Moves,
                       h_prev: np.ndarray, spacing: float, n: int, p: MeanShiftParams,
@@ -73,7 +81,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
     if p.shift_angle > 0 and p.variant == "improved":
         shifter = capturing & (h_prev < n) & (gnorm > 0)                   # per robot
         cand = ((w > 0) & (td > p.delta_1) if free is None else free) & shifter[ri]
-        cand &= cos >= np.cos(np.radians(p.shift_angle))
+        cand &= cos >= cos_of_degrees(p.shift_angle)
         if cand.any():
             first = first_where(ri, cand)
             robots = ri[first]
@@ -157,7 +165,7 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     g = as_complex(grad)[i]
     cos = (o.real * g.real + o.imag * g.imag) / np.maximum(gnorm[i] * d, 1e-12)
     ok = ((d > p.delta_1) & (d <= min(1.5 * spacing + 1e-9, p.r_s - p.target_margin))
-          & (cos >= np.cos(np.radians(p.shift_angle)))).nonzero()[0]
+          & (cos >= cos_of_degrees(p.shift_angle))).nonzero()[0]
     if not len(ok):
         return
     ok = ok[np.lexsort((d[ok], i[ok]))]                                     # per robot, the nearest such target

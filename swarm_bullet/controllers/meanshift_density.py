@@ -81,8 +81,8 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
         count = np.where(saturated, 0, count)
     # entry e is paired with count[e] candidates j: the entries group_start[e] .. group_start[e] + count[e] - 1,
     # laid out in one flat array, entry after entry
-    a = np.repeat(index, count)                                             # entry a, once per candidate j ...
-    b = np.arange(len(a)) + (group_start - (np.cumsum(count) - count))[a]   # ... and j's entry
+    a = index.repeat(count)                                                 # entry a, once per candidate j ...
+    b = np.arange(len(a)) + (group_start - (count.cumsum() - count))[a]     # ... and j's entry
     if p.density_rule == "all":                                             # mirrored: every other entry
         a, b = np.concatenate((a, b)), np.concatenate((b, a))
     dz = zs[a] - zs[b]                                                      # p_i - p_j

@@ -55,7 +55,7 @@ def run_starts(values: np.ndarray, firsts: np.ndarray | None = None) -> np.ndarr
         length = np.empty_like(start)                                       # than the running maximum there)
         length[:-1] = start[1:] - start[:-1]
         length[-1:] = len(values) - start[-1:]
-        return np.repeat(start, length)
+        return start.repeat(length)
     index = np.arange(len(values))
     index *= firsts                                                         # a run's first element keeps its index
     return np.maximum.accumulate(index, out=index)                          # ... which the rest of the run carry
