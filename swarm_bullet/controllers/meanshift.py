@@ -464,7 +464,7 @@ def guidance_velocity(P: np.ndarray, Q: np.ndarray, outside: np.ndarray, target_
                       ) -> np.ndarray:
     """Eqs. (12)-(13): a robot that sees no target (`outside`) heads for the nearest one of Q at kappa_a."""
     guidance = np.zeros((len(P), 2))
-    if outside.any():
+    if np.count_nonzero(outside):                                           # (count_nonzero: a cheaper any())
         outside = outside.nonzero()[0]
         P_out = P[outside]
         _, nearest = target_tree.query(P_out)
@@ -483,7 +483,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         Q = state.target_tree.data
     n = len(P)
     active = None if sensed.active is None else np.asarray(sensed.active, bool)   # None: every robot works
-    failed = p.capture_past_failed and active is not None and not active.all()    # a neighbour may be dead
+    failed = p.capture_past_failed and active is not None and np.count_nonzero(active) < n   # a neighbour may be dead
 
     nb, ri, tk, td, _ = sense(P, state.target_tree, p)                        # N_i and Q_i
     heard = heard_pairs(nb, sensed.comm_range)
@@ -528,7 +528,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     reports, escape = relay_and_escape(P, Q, live, w, free, state, heard, nb, sensed, has_targets, positive,
                                        own_report, n, p)
     escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
-    if escaping.any():
+    if np.count_nonzero(escaping):
         if p.escape_yields:
             escape = yield_to_capturers(escape, escaping, heard, state.capturing, n, p)
         guidance[escaping] = 0.0                                            # the report replaces (13)

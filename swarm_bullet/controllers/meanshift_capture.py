@@ -57,7 +57,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
     ri, td, oz = live.robot, live.dist, live.offset
     radius = p.capture_fraction * spacing if p.capture_fraction > 0 else p.delta_1
     own = td <= radius                                                      # (live pairs only: psi > 0)
-    if own.any():
+    if np.count_nonzero(own):                                               # (a cheaper any())
         first = first_where(ri, own)                                        # the nearest such target
         if p.capture_unique:
             # a robot nearer q_k than (2 r_body + clearance) / 2 is its nearest robot: no pair is ever closer
@@ -71,7 +71,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
                 win, doubt = ~check | (mark > 0), (check & (mark == 0)).nonzero()[0]
             if len(doubt):
                 win[doubt] = nearest_holder(nb, P, Q, ri[first[doubt]], live.target[first[doubt]], td[first[doubt]], n)
-            if not win.all():
+            if np.count_nonzero(win) < len(win):
                 first = first[win]
         robots = ri[first]
         moves.set(robots, oz[first])
@@ -82,7 +82,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
         shifter = capturing & (h_prev < n) & (gnorm > 0)                   # per robot
         cand = ((w > 0) & (td > p.delta_1) if free is None else free) & shifter[ri]
         cand &= cos >= cos_of_degrees(p.shift_angle)
-        if cand.any():
+        if np.count_nonzero(cand):
             first = first_where(ri, cand)
             robots = ri[first]
             moves.set(robots, oz[first])
@@ -136,7 +136,7 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     (own_memory; None: h_prev). The candidates start from the few shifting
     neighbours (a leaver heard by several robots is looked up once per pair)."""
     h_own = h_prev if h_own is None else h_own
-    if not shifting_before.any():
+    if not np.count_nonzero(shifting_before):
         return
     pairs = heard_value(shifting_before, heard.i, heard.j).nonzero()[0]    # j was leaving its target
     i, j = heard.i[pairs], heard.j[pairs]

@@ -29,11 +29,11 @@ def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray,
     `shifting` and `moves` in place."""
     ri = live.robot
     going = (shift_goal_before >= 0) & ~shifting & (goal != shift_goal_before)    # per robot: few
-    if not len(ri) or not going.any():
+    if not len(ri) or not np.count_nonzero(going):
         return
     want = np.where(going, shift_goal_before, -1)[ri]
     cand = (want == live.target) & (w > 0)
-    if not cand.any():
+    if not np.count_nonzero(cand):
         return
     first = cand.nonzero()[0]                       # one want per robot, each (robot, target) pair once: its only pair
     if live.holder is None:

@@ -66,7 +66,7 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
     if p.density_rule == "closer":
         # strictly nearer robots only: those before the first entry at the same distance (a tie: neither counts)
         key_firsts = run_firsts(key_s)                                      # all true: no tie at all
-        count = (index if key_firsts.all() else run_starts(key_s, key_firsts)) - group_start
+        count = (index if np.count_nonzero(key_firsts) == e_count else run_starts(key_s, key_firsts)) - group_start
     else:
         count = index - group_start                                         # every earlier entry; mirrored below
     g = p.kappa_1 * gaussian(td_s, p.sigma)                                 # kappa_1 g(||p_j - q_k||), (5): all within r_s

@@ -153,7 +153,7 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         if len(bind):
             scale = group_min(allowed[bind] / np.maximum(closing[bind], 1e-12), i[bind], n, empty=1.0)
             v_scaled = v * np.minimum(scale, 1.0)[:, None]
-            if rule == "pairwise" and slide_below > 0 and (scale < slide_below).any():
+            if rule == "pairwise" and slide_below > 0 and np.count_nonzero(scale < slide_below):
                 v_scaled = slide_stalled(v, v_scaled, scale < slide_below, positions, ni, nj, nd, dt, r_body,
                                          v_max, margin, clearance, offsets)
             v = v_scaled
