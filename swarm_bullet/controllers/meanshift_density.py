@@ -13,11 +13,12 @@ if TYPE_CHECKING:
     from .meanshift import MeanShiftParams
 
 
-def weight(z: np.ndarray) -> np.ndarray:
-    """psi(z), eq. (15): 1 for z <= 0, (1 + cos(pi z)) / 2 for 0 < z < 1, 0 for z >= 1."""
+def weight(z: np.ndarray, below_one: bool = False) -> np.ndarray:
+    """psi(z), eq. (15): 1 for z <= 0, (1 + cos(pi z)) / 2 for 0 < z < 1, 0 for z >= 1 (`below_one`: every
+    z is known to be < 1)."""
     z = np.asarray(z, dtype=float)
     out = (z <= 0.0).astype(float)
-    mid = ((z > 0.0) & (z < 1.0)).nonzero()[0]                              # cos only where it is needed
+    mid = ((z > 0.0) if below_one else (z > 0.0) & (z < 1.0)).nonzero()[0]  # cos only where it is needed
     out[mid] = 0.5 * (1.0 + np.cos(np.pi * z[mid]))
     return out
 
@@ -57,7 +58,7 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
         return (np.zeros(0), (np.zeros(0, bool) if with_occupancy else None)) + ((np.zeros(0, np.int8),) if with_holder else ())
     # work on the entries sorted by (target, distance): within a target's group, the entries before
     # entry a are the robots at most as far from q_k as robot a
-    groups = int(tk.max()) + 1
+    groups = int(np.maximum.reduce(tk)) + 1
     order, key_s = group_order(tk, td, p.r_s, groups)
     ri_s, td_s, tk_s = ri[order], td[order], tk[order]
     index = np.arange(e_count)
@@ -154,11 +155,13 @@ def live_pairs(P: np.ndarray, Q: np.ndarray, ri: np.ndarray, tk: np.ndarray, td:
     (`holder`: per input pair, see holder_marks)."""
     z_local = p.omega_1 * density / p.rho_0                                 # psi(z_local): psi of the plain density
     live = (z_local < 1.0).nonzero()[0]                                     # psi(z) = 0 for z >= 1 (15) ...
-    w_local = weight(z_local[live])
-    keep = (w_local > 0).nonzero()[0]                                       # ... and where cos(pi z) rounds to -1
-    live_kept = live[keep]
-    keep = keep[group_order(ri[live_kept], td[live_kept], p.r_s, n)[0]]
-    live, w_local = live[keep], w_local[keep]
+    w_local = weight(z_local[live], below_one=True)
+    positive = w_local > 0                                                  # ... and where cos(pi z) rounds to -1
+    if np.count_nonzero(positive) < len(positive):
+        kept = positive.nonzero()[0]
+        live, w_local = live[kept], w_local[kept]
+    order = group_order(ri[live], td[live], p.r_s, n)[0]
+    live, w_local = live[order], w_local[order]
     ri = ri[live]
     tk = tk[live]
     offset = as_complex(Q)[tk] - as_complex(P)[ri]                          # q_k - p_i over the live pairs

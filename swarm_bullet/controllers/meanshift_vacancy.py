@@ -47,7 +47,8 @@ def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray, stam
     none = (n + 1) ** 2                                                     # above every key: hop <= n, j < n
     freshest = s_own = None
     if own is not None:
-        own_key = own[0] * (n + 1) + np.arange(n)
+        robots = np.arange(n)
+        own_key = own[0] * (n + 1) + robots
         if own_seen is not None:
             own_key = np.where(own_seen, none, own_key)
     if stamp is not None:
@@ -66,7 +67,7 @@ def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray, stam
         best = np.minimum(best, own_key)
     won = np.where(best < none, best % (n + 1), -1)
     if own is not None:
-        won = np.where(won == np.arange(n), won + n, won)                   # i itself: its own report
+        won = np.where(won == robots, won + n, won)                         # i itself: its own report
     return (won, freshest) if with_stamp else won
 
 
@@ -166,7 +167,8 @@ def yield_to_capturers(escape: np.ndarray, escaping: np.ndarray, heard: Neighbou
     if not len(press):
         return escape
     pi, o, d = ni[press], heard.offset[press], np.maximum(nd[press], 1e-12)
-    ux, uy = -o.real / d, -o.imag / d                                       # (p_j - p_i) / d_ij
+    minus_d = -d
+    ux, uy = o.real / minus_d, o.imag / minus_d                             # (p_j - p_i) / d_ij (-x / d, bit for bit)
     e = as_complex(escape)[pi]
     into = np.maximum(e.real * ux + e.imag * uy, 0.0)
     speed = np.hypot(escape[:, 0], escape[:, 1])
