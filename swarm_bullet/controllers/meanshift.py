@@ -58,7 +58,7 @@ from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
 from .meanshift_spares import law_targets
 from .meanshift_capture import capture_and_shift, capture_gains, follow_shifts, nearest_holder
-from .meanshift_tables import NeighbourPairs, SensedTargets
+from .meanshift_tables import Moves, NeighbourPairs, SensedTargets
 from .meanshift_vacancy import (
     VacancyReports,
     vacancy_escape,
@@ -70,6 +70,7 @@ from .safety import (
     avoidance_velocity,
     bound_velocity,
     columns,
+    filled,
     group_min,
     neighbour_pairs,
 )
@@ -434,7 +435,9 @@ def roles_and_weights(P: np.ndarray, heard: NeighbourPairs, h_prev: np.ndarray, 
         grad = hop_gradient(P, heard.i, heard.j, heard.dist, h_prev, h_self.astype(float), h_min, heard.offset,
                             h_prev_j)
         w, gnorm, cos = pair_weights(live, grad, None, p)
-        blocked = has_targets & (np.bincount(live.robot, minlength=n) == 0)  # no live pair: every psi is 0
+        some_live = np.zeros(n, bool)
+        some_live[live.robot] = True
+        blocked = has_targets & ~some_live                                  # no live pair: every psi is 0
         h_new = np.where(blocked, 0, h_common)
     return np.where(has_targets, h_new, h_prev).astype(np.int64), w, grad, gnorm, cos
 
@@ -447,7 +450,7 @@ def mean_shift_velocity(live: LivePairs, w: np.ndarray, n: int, p: MeanShiftPara
     if p.distance_bandwidth > 0:                                            # w >= 0: only w > 0 can change
         pos = w.nonzero()[0]
         tp = live.dist[pos]
-        w[pos] *= np.exp(-(tp * tp) / (2.0 * p.distance_bandwidth ** 2))
+        w[pos] *= np.exp((tp * tp) / (-2.0 * p.distance_bandwidth ** 2))  # = -(d d) / (2 b^2), bit for bit
     ri, ox, oy = live.robot, live.offset.real, live.offset.imag
     wsum = np.bincount(ri, weights=w, minlength=n)
     positive = wsum > 0
@@ -461,7 +464,8 @@ def guidance_velocity(P: np.ndarray, Q: np.ndarray, outside: np.ndarray, target_
                       ) -> np.ndarray:
     """Eqs. (12)-(13): a robot that sees no target (`outside`) heads for the nearest one of Q at kappa_a."""
     guidance = np.zeros((len(P), 2))
-    if outside.any():
+    if np.count_nonzero(outside):                                           # (count_nonzero: a cheaper any())
+        outside = outside.nonzero()[0]
         P_out = P[outside]
         _, nearest = target_tree.query(P_out)
         to_target = Q[nearest] - P_out
@@ -478,58 +482,53 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     if len(state.target_tree.data) != len(Q):                              # spare_targets: the law's own Q
         Q = state.target_tree.data
     n = len(P)
-    active = np.ones(n, bool) if sensed.active is None else np.asarray(sensed.active, bool)
-    failed = p.capture_past_failed and sensed.active is not None and not active.all()   # a neighbour may be dead
+    active = None if sensed.active is None else np.asarray(sensed.active, bool)   # None: every robot works
+    failed = p.capture_past_failed and active is not None and np.count_nonzero(active) < n   # a neighbour may be dead
 
     nb, ri, tk, td, _ = sense(P, state.target_tree, p)                        # N_i and Q_i
     heard = heard_pairs(nb, sensed.comm_range)
-    density, occupied, *sole = local_density(P, ri, tk, td, n, p, with_occupancy=p.blocked_rule == "occupied",
-                                             saturate=True, with_sole=p.capture_unique)   # (4)-(6)
-    sole = sole[0] if sole else None                                        # i beyond doubt nearest q_k
-    sensed_targets = SensedTargets(ri, tk, td, p.r_s, state.target_tree, sole)
+    density, occupied, *holder = local_density(P, ri, tk, td, n, p, with_occupancy=p.blocked_rule == "occupied",
+                                               saturate=True, with_holder=p.capture_unique)   # (4)-(6)
+    holder = holder[0] if holder else None                                  # is i the nearest robot to q_k?
+    sensed_targets = SensedTargets(ri, tk, td, p.r_s, state.target_tree, holder)
     if p.target_margin > 0:                                                 # Q_i: targets within r_s - margin
         in_q = td <= p.r_s - p.target_margin
         ri, tk, td, density = ri[in_q], tk[in_q], td[in_q], density[in_q]
         occupied = None if occupied is None else occupied[in_q]
-        sole = None if sole is None else sole[in_q]
-    has_targets = np.bincount(ri, minlength=n) > 0                          # |Q_i| != 0
+        holder = None if holder is None else holder[in_q]
+    has_targets = np.zeros(n, bool)
+    has_targets[ri] = True                                                  # |Q_i| != 0
     blocked = None                                                          # "no-weight": decided with the weights
     if p.blocked_rule == "occupied":                                        # eq. (6), over every pair of Q_i
         blocked = has_targets & (np.bincount(ri, weights=(~occupied).astype(float), minlength=n) == 0)
     h_prev, (h_own, own_report) = state.hop_count, own_reads(state, p)    # the neighbours' h_j; i's own h_i
     h_prev_j, h_min, h_common = hop_counts(heard, h_prev, n, p,
                                            aged_by(state.hop_stamp, heard, sensed, p))  # (7)
-    live = live_pairs(P, Q, ri, tk, td, density, n, p, sole)
+    live = live_pairs(P, Q, ri, tk, td, density, n, p, holder)
     if failed:                                                              # a failed body's target is taken
         live = drop_covered_targets(live, P, Q, active, p.r_s, 2 * p.r_body + p.body_clearance)
     h_new, w, grad, gnorm, cos = roles_and_weights(P, heard, h_own, h_prev_j, h_min, h_common, live, blocked,
                                              has_targets, n, p)             # (7)-(10), (15)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
-    clear = group_min(nb.dist, nb.i, n, empty=np.inf) if p.capture_unique or p.capture_gain > 0 else None
-    gain = capture_gains(nb, n, p, active if failed else None, clear)
-    goal = np.full(n, -1, np.int64) if p.shift_commit else None
-    capturing, shifting = capture_and_shift(live, w, gnorm, cos, mean_shift, h_own, state.spacing, gain, n, p,
-                                            P, Q, nb, goal, clear)
+    free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
+    gain = capture_gains(nb, n, p, active if failed else None)
+    goal = filled(n, -1, np.int64) if p.shift_commit else None
+    moves = Moves(n)                                                        # straight onto a target
+    capturing, shifting = capture_and_shift(live, w, gnorm, cos, moves, h_own, state.spacing, n, p,
+                                            P, Q, nb, goal, free)
     if p.shift_follow and p.shift_angle > 0 and p.capture:
         follow_shifts(P, Q, heard, nb, sensed_targets, state.shifting, grad, gnorm, capturing, shifting,
-                      mean_shift, h_prev, state.spacing, gain, n, p, goal, h_own, clear)
+                      moves, h_prev, state.spacing, n, p, goal, h_own)
     if goal is not None and state.shift_goal is not None:
-        keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, mean_shift, gain,
-                      lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n, clear))
-    outside = ~has_targets
-    guidance = guidance_velocity(P, Q, outside, state.target_tree, p)      # (12)-(13)
+        keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, moves,
+                      lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n))
+    moves.apply(mean_shift, gain)                                           # at the capture gain
+    guidance = guidance_velocity(P, Q, ~has_targets, state.target_tree, p)  # (12)-(13)
 
-    reports = VacancyReports(state.vacancy_hop, state.vacancy_at, state.vacancy_stamp, None)
-    escape = np.zeros((n, 2))
-    if p.vacancy_speed > 0:
-        reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report)
-        stuck = (has_targets & ~positive) | (outside if p.vacancy_guidance else False)
-        escape = vacancy_escape(P, reports, stuck, state, heard, n, p)
-        if p.earshot_speed > 0 and sensed.comm_range is not None:
-            waiting = has_targets & ~positive & ~np.isfinite(reports.at_z.real)
-            escape += approach_unheard(P, Q, waiting, nb, sensed.comm_range, state.target_tree, p.earshot_speed)
+    reports, escape = relay_and_escape(P, Q, live, w, free, state, heard, nb, sensed, has_targets, positive,
+                                       own_report, n, p)
     escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
-    if escaping.any():
+    if np.count_nonzero(escaping):
         if p.escape_yields:
             escape = yield_to_capturers(escape, escaping, heard, state.capturing, n, p)
         guidance[escaping] = 0.0                                            # the report replaces (13)
@@ -541,7 +540,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     v = bound_velocity(v, P, nb.i, nb.j, nb.dist, sensed.dt, p.r_body, p.v_max, rule=p.speed_bound,
                        margin=p.bound_margin, clearance=p.body_clearance, offsets=nb.offset,
                        slide_below=p.slide_below)                            # (17)-(18)
-    if sensed.active is not None:
+    if active is not None:
         v[~active] = 0.0                                                    # failed robots do not move
     return v, MeanShiftState(hop_count=h_new, vacancy_hop=reports.hop, vacancy_at=reports.at,
                              vacancy_stamp=reports.stamp, escaping=escaping, capturing=capturing, shifting=shifting,
@@ -549,6 +548,25 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                              shift_goal=None if goal is None else np.where(shifting, goal, -1),
                              hop_stamp=np.full(n, float(sensed.t)) if p.hop_age else None,
                              **(own_memory_of(h_new, reports) if p.own_memory else {}))
+
+
+def relay_and_escape(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, free: np.ndarray,
+                     state: MeanShiftState, heard: NeighbourPairs, nb: NeighbourPairs, sensed: Sensed,
+                     has_targets: np.ndarray, positive: np.ndarray, own_report: VacancyReports | None, n: int,
+                     p: MeanShiftParams) -> tuple[VacancyReports, np.ndarray]:
+    """This cycle's vacancy reports and the escape velocity (meanshift_vacancy; with vacancy_speed 0, the
+    reports as broadcast and no escape): a stuck robot (no positive weight, or with vacancy_guidance no
+    target in view) heads for the vacancy its report names, and (earshot_speed, a radio shorter than r_s)
+    a waiting robot moves toward its nearest target while it cannot hear that target's holder."""
+    if p.vacancy_speed <= 0:
+        return VacancyReports(state.vacancy_hop, state.vacancy_at, state.vacancy_stamp, None), np.zeros((n, 2))
+    reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report, free)
+    stuck = (has_targets & ~positive) | (~has_targets if p.vacancy_guidance else False)
+    escape = vacancy_escape(P, reports, stuck, state, heard, n, p)
+    if p.earshot_speed > 0 and sensed.comm_range is not None:
+        waiting = has_targets & ~positive & ~np.isfinite(reports.at_z.real)
+        escape += approach_unheard(P, Q, waiting, nb, sensed.comm_range, state.target_tree, p.earshot_speed)
+    return reports, escape
 
 
 def avoided_pairs(nb: NeighbourPairs, capturing: np.ndarray, active: np.ndarray, p: MeanShiftParams,

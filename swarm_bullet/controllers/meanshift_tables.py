@@ -11,6 +11,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .safety import filled
+
 
 def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int) -> tuple[np.ndarray, np.ndarray]:
     """The order that sorts entries by (group, dist), for integer groups in [0, groups) and distances in [0, r_s],
@@ -47,8 +49,15 @@ def tie_width(groups: int, r_s: float, count: int) -> float:
 def run_starts(values: np.ndarray, firsts: np.ndarray | None = None) -> np.ndarray:
     """For a sorted array, the index of the first element equal to each element (`firsts`: run_firsts(values),
     if known)."""
+    firsts = run_firsts(values) if firsts is None else firsts
+    if len(values) > 4096:                                                  # each run's first index, repeated
+        start = firsts.nonzero()[0]                                         # over its run (about 2x faster
+        length = np.empty_like(start)                                       # than the running maximum there)
+        length[:-1] = start[1:] - start[:-1]
+        length[-1:] = len(values) - start[-1:]
+        return start.repeat(length)
     index = np.arange(len(values))
-    index *= run_firsts(values) if firsts is None else firsts               # a run's first element keeps its index
+    index *= firsts                                                         # a run's first element keeps its index
     return np.maximum.accumulate(index, out=index)                          # ... which the rest of the run carry
 
 
@@ -65,17 +74,6 @@ def first_where(robot: np.ndarray, mask: np.ndarray) -> np.ndarray:
     within a robot, by preference: the robot-target table is sorted by distance, so this is the nearest)."""
     idx = mask.nonzero()[0]
     return idx[run_firsts(robot[idx])]
-
-
-def unique_index(values: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """np.unique(values, return_inverse=True) for integers in [0, n), by marking instead of sorting."""
-    seen = np.zeros(n, bool)
-    seen[values] = True
-    unique = seen.nonzero()[0]
-    slot = np.empty(n, np.int64)
-    slot[unique] = np.arange(len(unique))
-    return unique, slot[values]
-
 
 
 class NeighbourPairs(NamedTuple):
@@ -102,29 +100,32 @@ class SensedTargets(NamedTuple):
     dist: np.ndarray        # ||q_k - p_i||, as the target tree's own queries give it
     r_s: float
     tree: Any               # cKDTree over Q
-    sole: np.ndarray | None = None  # i is beyond doubt the nearest robot to q_k (meanshift_density.sole_nearest)
+    holder: np.ndarray | None = None  # int8: is i the nearest robot to q_k (meanshift_density.holder_marks)
 
 
 def nearest_target(sensed: SensedTargets, P: np.ndarray, robots: np.ndarray, n: int, within: float
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per robot of `robots`, its nearest target if that is within `within` m, as (distance, target index,
-    index of the pair in `sensed`); (inf, -1, -1) if none is. Read from the sensed pairs when `within` <= r_s
-    (they hold every target within r_s, with the distances the tree's nearest-neighbour query returns; exact
-    ties go to the lower target index), else from the tree (pair index -1)."""
+    """For the robots whose index is in `robots` (repeats allowed), the nearest target if that is within
+    `within` m, as three arrays over all n robots: distance, target index and index of the pair in `sensed`;
+    (inf, -1, -1) for a robot with none and for the robots not asked about. Read from the sensed pairs when
+    `within` <= r_s (they hold every target within r_s, with the distances the tree's nearest-neighbour query
+    returns; exact ties go to the lower target index), else from the tree (pair index -1)."""
+    dist = filled(n, np.inf)
+    target = filled(n, -1, np.int64)
+    pair = filled(n, -1, np.int64)
     if within > sensed.r_s:
         d, k = sensed.tree.query(P[robots])
-        far = d > within
-        return np.where(far, np.inf, d), np.where(far, -1, k), np.full(len(robots), -1)
-    slot = np.full(n, -1)
-    slot[robots] = np.arange(len(robots))
-    sel = ((slot[sensed.robot] >= 0) & (sensed.dist <= within)).nonzero()[0]
-    c, d, k = slot[sensed.robot[sel]], sensed.dist[sel], sensed.target[sel]
+        near = (d <= within).nonzero()[0]
+        dist[robots[near]], target[robots[near]] = d[near], k[near]
+        return dist, target, pair
+    asked = np.zeros(n, bool)
+    asked[robots] = True
+    sel = (asked[sensed.robot] & (sensed.dist <= within)).nonzero()[0]
+    c, d, k = sensed.robot[sel], sensed.dist[sel], sensed.target[sel]
     order = np.lexsort((k, d, c))
     first = order[run_firsts(c[order])]
-    dist = np.full(len(robots), np.inf)
-    target = np.full(len(robots), -1, np.int64)
-    pair = np.full(len(robots), -1, np.int64)
-    dist[c[first]], target[c[first]], pair[c[first]] = d[first], k[first], sel[first]
+    robot = c[first]
+    dist[robot], target[robot], pair[robot] = d[first], k[first], sel[first]
     return dist, target, pair
 
 
@@ -133,7 +134,7 @@ def neighbours_to_targets(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robo
     """For chosen `robots` (each with one target, `targets`): every neighbour pair (i, j) whose i is one of
     them, as (sel, c, j, d_j): the pairs' indices into `nb`, the position of i in `robots`, the neighbour j,
     and ||q_k - p_j|| for i's target k."""
-    slot = np.full(n, -1)
+    slot = filled(n, -1, np.int64)
     slot[robots] = np.arange(len(robots))
     sel = (slot[nb.i] >= 0).nonzero()[0]
     c, j = slot[nb.i[sel]], nb.j[sel]
@@ -141,7 +142,23 @@ def neighbours_to_targets(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robo
     return sel, c, j, np.hypot(to[:, 0], to[:, 1])
 
 
-def gain_of(gain, robots: np.ndarray):
-    """The capture gain for these robots, shaped to scale their (m, 2) velocities: a number as it is, or
-    the rows of a per-robot array."""
-    return gain[robots][:, None] if np.ndim(gain) else gain
+class Moves:
+    """The robots that go straight onto a target this cycle (capture, shift, follow, commit) and each one's
+    offset q_k - p_i (x + iy). A later stage's move replaces an earlier one; `apply` then sets those
+    robots' v^p to gain (q_k - p_i) at once (meanshift_capture.capture_gains)."""
+
+    def __init__(self, n: int) -> None:
+        self.moved = np.zeros(n, bool)
+        self.offset = np.empty(n, complex)
+
+    def set(self, robots: np.ndarray, offsets: np.ndarray) -> None:
+        self.moved[robots] = True
+        self.offset[robots] = offsets
+
+    def apply(self, mean_shift: np.ndarray, gain: Any) -> None:
+        """Overwrite the moved robots' rows of `mean_shift` with gain (q_k - p_i) (`gain`: a number or one
+        per robot)."""
+        robots = self.moved.nonzero()[0]
+        if len(robots):
+            scale = gain[robots][:, None] if np.ndim(gain) else gain
+            mean_shift[robots] = scale * self.offset[robots].view(float).reshape(-1, 2)

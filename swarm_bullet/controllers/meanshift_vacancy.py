@@ -16,7 +16,7 @@ import numpy as np
 
 from .meanshift_density import LivePairs
 from .meanshift_tables import NeighbourPairs, first_where
-from .safety import as_complex, columns
+from .safety import as_complex, columns, filled
 
 if TYPE_CHECKING:
     from .meanshift import MeanShiftParams, MeanShiftState
@@ -31,82 +31,99 @@ class VacancyReports(NamedTuple):
     at_z: np.ndarray        # (n,) the same locations as complex x + iy
 
 
-def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray,
-                   stamp: np.ndarray | None = None, private: bool = False) -> np.ndarray:
-    """Per robot i, the relay candidate j (over the pairs (ci, cj), each j at most once per i) whose
-    vacancy report wins: the freshest `stamp` (if given), then the fewest `hop`s, then the lowest j;
-    -1 for a robot with no candidate. Two group extrema instead of a sort: hop (n + 1) + j orders by
-    (hop, j) exactly, and its minimum names j. `private`: candidate n + i is robot i's own memory
-    (relay_candidates); it ranks as i (i is never its own neighbour) and is returned as n + i."""
-    rank = cj % max(n, 1) if private else cj                                # n + i ranks as i
-    h = hop[cj]
-    if stamp is not None:
-        s = stamp[cj]
-        freshest = np.full(n, -np.inf)
-        np.maximum.at(freshest, ci, s)
-        alive = (s == freshest[ci]).nonzero()[0]
-        ci, rank, h = ci[alive], rank[alive], h[alive]
-    key = h * (n + 1) + rank
+def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray, stamp: np.ndarray | None = None,
+                   own: tuple[np.ndarray, np.ndarray] | None = None, seen: np.ndarray | None = None,
+                   own_seen: np.ndarray | None = None, with_stamp: bool = False):
+    """Per robot i, the relay candidate whose vacancy report wins: the freshest `stamp` (if given), then the
+    fewest `hop`s, then the lowest index; -1 for a robot with no candidate. The candidates are the neighbours
+    j over the pairs (ci, cj) (i != j, each j at most once per i), read at `hop[j]`, `stamp[j]`, and with
+    `own` = (hop, stamp) per robot each robot's own report (`vacancy_memory`): it ranks as i (i is never
+    its own neighbour) and is returned as n + i. Two group extrema instead of a sort: hop (n + 1) + j orders
+    by (hop, j) exactly, and its minimum names j. `seen` (per pair, with `stamp`): the report counts as
+    stamp -inf, so it can win only where every candidate's stamp is -inf, which is no report at all;
+    `own_seen` (per robot): the own report is no candidate. `with_stamp`: also return each robot's freshest
+    stamp (-inf: none)."""
+    key = hop[cj] * (n + 1) + cj
     none = (n + 1) ** 2                                                     # above every key: hop <= n, j < n
-    best = np.full(n, none)
+    freshest = s_own = None
+    if own is not None:
+        robots = np.arange(n)
+        own_key = own[0] * (n + 1) + robots
+        if own_seen is not None:
+            own_key = np.where(own_seen, none, own_key)
+    if stamp is not None:
+        s = stamp[cj] if seen is None else np.where(seen, -np.inf, stamp[cj])
+        freshest = filled(n, -np.inf)
+        np.maximum.at(freshest, ci, s)
+        if own is not None:
+            s_own = own[1] if own_seen is None else np.where(own_seen, -np.inf, own[1])
+            freshest = np.maximum(freshest, s_own)
+            own_key = np.where(s_own == freshest, own_key, none)
+        alive = (s == freshest[ci]).nonzero()[0]
+        ci, key = ci[alive], key[alive]
+    best = filled(n, none, np.int64)
     np.minimum.at(best, ci, key)
+    if own is not None:
+        best = np.minimum(best, own_key)
     won = np.where(best < none, best % (n + 1), -1)
-    if private:
-        won = np.where(won == np.arange(n), won + n, won)                   # i itself: its memory
-    return won
-
-
-def relay_candidates(heard: NeighbourPairs, n: int, memory: bool, private: bool = False
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """The (i, j) pairs whose report robot i may adopt: the neighbours it hears, and (`vacancy_memory`)
-    itself, so that a robot no neighbour reaches keeps its own last report; with `private` its own
-    report is candidate n + i (its memory) instead of i (its broadcast)."""
-    if memory:
-        return np.concatenate((heard.i, np.arange(n))), np.concatenate((heard.j, np.arange(n) + (n if private else 0)))
-    return heard.i, heard.j
+    if own is not None:
+        won = np.where(won == robots, won + n, won)                         # i itself: its own report
+    return (won, freshest) if with_stamp else won
 
 
 def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, state: MeanShiftState,
                   heard: NeighbourPairs, t_now: float, n: int, p: MeanShiftParams,
-                  own: VacancyReports | None = None) -> VacancyReports:
+                  own: VacancyReports | None = None, free: np.ndarray | None = None) -> VacancyReports:
     """This cycle's vacancy reports: a robot that sees a vacancy (a target in range with positive weight
     that is not the one it is on) reports the nearest one (hop 0, now); else it relays the winning report
-    of `freshest_relay` one hop older; else none. `own` (own_memory): each robot's own last report, which
-    it reads as its own relay candidate (vacancy_memory) instead of its broadcast as delivered."""
-    free = (w > 0) & (live.dist > p.delta_1)
+    of `freshest_relay` one hop older; else none. The candidates are the neighbours it hears and
+    (`vacancy_memory`) itself, so that a robot no neighbour reaches keeps its own last report: `own`
+    (own_memory) is that report from its memory, else its broadcast as delivered. `free`: (w > 0) &
+    (dist > delta_1) per live pair, if known."""
+    if free is None:
+        free = (w > 0) & (live.dist > p.delta_1)
     first = first_where(live.robot, free)                                   # nearest free target first
     seer = live.robot[first]                                                # the robots that see a vacancy
-    hop_prev, at_prev, stamp_prev = state.vacancy_hop, as_complex(state.vacancy_at), state.vacancy_stamp
-    if own is not None:
-        # the robot is its own candidate through index n + i, its memory, after the n broadcasts: the candidate
-        # order (by index) counts it as i (freshest_relay), so ties resolve as with the broadcasts
-        hop_prev = np.concatenate((hop_prev, own.hop))
-        stamp_prev = np.concatenate((stamp_prev, own.stamp))
-        at_prev = np.concatenate((at_prev, own.at_z))
-    ci, cj = relay_candidates(heard, n, p.vacancy_memory, own is not None)
+    at_broadcast = as_complex(state.vacancy_at)
+    mine = (own.hop, own.stamp, own.at_z) if own is not None else (state.vacancy_hop, state.vacancy_stamp, at_broadcast)
+    # the reports as freshest_relay names them: j (a neighbour's broadcast), n + i (one's own), and last a
+    # "none" report that -1 (no candidate) reads
+    memory = mine if p.vacancy_memory else ((), (), ())
+    hop_prev = np.concatenate((state.vacancy_hop, memory[0], [n]))
+    stamp_prev = np.concatenate((state.vacancy_stamp, memory[1], [-np.inf]))
+    at_prev = np.concatenate((at_broadcast, memory[2], [complex(np.nan, np.nan)]))
+    ci, cj = heard.i, heard.j
+    stamped = p.vacancy_relay == "stamped"
+    seen = own_seen = None
     if p.vacancy_skip_seen:
         # a report of a vacancy inside i's own range is one i sees taken (else i would see it free and report
-        # it itself): not a candidate, so i adopts the next freshest instead of chasing it
-        to = at_prev[cj] - as_complex(P)[ci]
-        keep = ~(to.real * to.real + to.imag * to.imag <= (p.r_s - p.target_margin) ** 2)   # nan: kept
-        ci, cj = ci[keep], cj[keep]
+        # it itself): no candidate, so i adopts the next freshest instead of chasing it
+        limit = (p.r_s - p.target_margin) ** 2
+        z = as_complex(P)
+        to = at_broadcast[cj] - z[ci]
+        seen = to.real * to.real + to.imag * to.imag <= limit              # nan (no report): not seen
+        if p.vacancy_memory:
+            to_own = mine[2] - z
+            own_seen = to_own.real * to_own.real + to_own.imag * to_own.imag <= limit
+        if not stamped:
+            keep = (~seen).nonzero()[0]
+            ci, cj, seen = ci[keep], cj[keep], None
     # the candidate with the smallest broadcast vacancy hop count, ties to the lowest index ("hop"),
     # after the freshest report first ("stamped")
-    relay = freshest_relay(ci, cj, n, hop_prev, stamp_prev if p.vacancy_relay == "stamped" else None,
-                           own is not None)
-    has_relay = relay >= 0
-    r = np.maximum(relay, 0)                                                # the relay j (0: none, masked below)
-    relay_hop = np.where(has_relay, hop_prev[r], n)
-    at_r = at_prev[r]                                                       # its report, x + iy
-    stamp_r = stamp_prev[r]
+    relay, freshest = freshest_relay(ci, cj, n, state.vacancy_hop, state.vacancy_stamp if stamped else None,
+                                     (mine[0], mine[1]) if p.vacancy_memory else None, seen, own_seen,
+                                     with_stamp=True)
+    relay_hop = hop_prev[relay]                                             # -1: the "none" report
+    at_r = at_prev[relay]                                                   # its report, x + iy
+    stamp_r = freshest if stamped else stamp_prev[relay]                    # the winner's stamp
     at_x, at_y = at_r.real, at_r.imag
-    valid = has_relay & (relay_hop < n) & np.isfinite(at_x)
-    if p.vacancy_relay == "stamped":
+    valid = (relay_hop < n) & np.isfinite(at_x)
+    if stamped:
         valid &= stamp_r >= t_now - p.vacancy_ttl - 1e-9
         if p.vacancy_drop_in_range:
             # a robot that sees no free target discards a report of a vacancy within its own range Q_i
-            seen = np.hypot(at_x - P[:, 0], at_y - P[:, 1]) <= p.r_s - p.target_margin  # nan: False
-            valid &= ~seen
+            in_range = np.hypot(at_x - P[:, 0], at_y - P[:, 1]) <= p.r_s - p.target_margin  # nan: False
+            valid &= ~in_range
     hop = np.where(valid, np.minimum(relay_hop + 1, n), n).astype(np.int64, copy=False)
     hop[seer] = 0
     at_z = np.where(valid, at_r, complex(np.nan, np.nan))
@@ -132,6 +149,7 @@ def vacancy_escape(P: np.ndarray, reports: VacancyReports, stuck: np.ndarray, st
         ahead = same & (np.linalg.norm(P[nj] - vacancy_at[ni], axis=1) < np.linalg.norm(P[ni] - vacancy_at[ni], axis=1))
         waiting = np.bincount(ni, weights=ahead, minlength=n) > 0
         stuck &= ~waiting
+    stuck = stuck.nonzero()[0]
     to_vacancy = at_z[stuck] - as_complex(P)[stuck]
     escape[stuck] = (p.vacancy_speed * to_vacancy.view(float).reshape(-1, 2)
                      / np.maximum(np.hypot(to_vacancy.real, to_vacancy.imag), 1e-12)[:, None])
@@ -149,7 +167,8 @@ def yield_to_capturers(escape: np.ndarray, escaping: np.ndarray, heard: Neighbou
     if not len(press):
         return escape
     pi, o, d = ni[press], heard.offset[press], np.maximum(nd[press], 1e-12)
-    ux, uy = -o.real / d, -o.imag / d                                       # (p_j - p_i) / d_ij
+    minus_d = -d
+    ux, uy = o.real / minus_d, o.imag / minus_d                             # (p_j - p_i) / d_ij (-x / d, bit for bit)
     e = as_complex(escape)[pi]
     into = np.maximum(e.real * ux + e.imag * uy, 0.0)
     speed = np.hypot(escape[:, 0], escape[:, 1])

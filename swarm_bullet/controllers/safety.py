@@ -18,7 +18,14 @@ BOUNDS = ("paper", "pairwise", "slide")
 
 def as_complex(positions: np.ndarray) -> np.ndarray:
     """(n, 2) points as n complex numbers x + iy (a view when `positions` is a C-contiguous float array)."""
-    return np.ascontiguousarray(positions, dtype=float).view(complex).reshape(-1)
+    return np.ascontiguousarray(positions, dtype=float).view(complex).ravel()
+
+
+def filled(n: int, value, dtype=float) -> np.ndarray:
+    """np.full(n, value, dtype) with less overhead (empty, then fill)."""
+    out = np.empty(n, dtype)
+    out.fill(value)
+    return out
 
 
 def neighbour_pairs(positions: np.ndarray, r_s: float, tree: cKDTree | None = None, offsets: bool = False
@@ -42,7 +49,7 @@ def neighbour_pairs(positions: np.ndarray, r_s: float, tree: cKDTree | None = No
 
 def group_min(values: np.ndarray, groups: np.ndarray, n: int, empty: float) -> np.ndarray:
     """Per-robot minimum of `values` grouped by robot index (`empty` where a robot has none)."""
-    out = np.full(n, empty, dtype=float)
+    out = filled(n, empty)
     np.minimum.at(out, groups, values)
     return out
 
@@ -123,6 +130,7 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
     if rule == "paper":
         v_col = group_min((nd - 2.0 * r_body) / dt, ni, n, empty=np.inf)      # (17)
         v_in = np.minimum(v_max, np.maximum(v_col, 0.0))
+        speed = np.hypot(v[:, 0], v[:, 1])
     else:
         v = np.asarray(v, dtype=float)
         if rule == "slide":
@@ -130,7 +138,8 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         # a pair can only bind if its allowed closing speed is below |v_i| (closing <= |v_i|): only pairs
         # nearer than the distance at which the allowed speed reaches the fastest |v_i| (with a margin
         # for rounding) are evaluated; the others have ratio 1, as a robot with no neighbour
-        fastest = np.fmax.reduce(np.hypot(v[:, 0], v[:, 1])) * (1.0 + 1e-9) if n else 0.0   # nan: not a speed
+        speed = np.hypot(v[:, 0], v[:, 1])                                  # |v_i| (kept while v is)
+        fastest = np.fmax.reduce(speed) * (1.0 + 1e-9) if n else 0.0       # nan: not a speed
         reach = (2.0 * r_body + clearance + 2.0 * dt * fastest / margin) * (1.0 + 1e-9) + 1e-12 \
             if margin > 0 and dt > 0 else np.inf
         near = (nd < reach).nonzero()[0]
@@ -138,18 +147,18 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         o = _offsets_of(near, positions, ni, nj, offsets)
         vz = as_complex(v)[i]
         # v_i . (p_j - p_i) / d_ij
-        closing = -(vz.real * o.real + vz.imag * o.imag) * (1.0 / np.maximum(d, 1e-12))
+        closing = (vz.real * o.real + vz.imag * o.imag) * (-1.0 / np.maximum(d, 1e-12))   # = -(.) (1 / d)
         allowed = margin * np.maximum(d - 2.0 * r_body - clearance, 0.0) / (2.0 * dt)
         bind = (closing > allowed).nonzero()[0]
         if len(bind):
             scale = group_min(allowed[bind] / np.maximum(closing[bind], 1e-12), i[bind], n, empty=1.0)
             v_scaled = v * np.minimum(scale, 1.0)[:, None]
-            if rule == "pairwise" and slide_below > 0 and (scale < slide_below).any():
+            if rule == "pairwise" and slide_below > 0 and np.count_nonzero(scale < slide_below):
                 v_scaled = slide_stalled(v, v_scaled, scale < slide_below, positions, ni, nj, nd, dt, r_body,
                                          v_max, margin, clearance, offsets)
             v = v_scaled
+            speed = np.hypot(v[:, 0], v[:, 1])
         v_in = v_max
-    speed = np.hypot(v[:, 0], v[:, 1])
     factor = np.where(speed > v_in, v_in / np.maximum(speed, 1e-12), 1.0)       # (18)
     return v * factor[:, None]
 
