@@ -29,7 +29,8 @@ class World(Protocol):
     - `contacts()`: robot-robot contacts registered during the last step ([] in a world that
       does not sense contacts).
     - `freeze(mask)`: robots where mask is true ignore their commands from now on (failed robots).
-    - `close()`: free resources.
+    - `close()`: free resources (the bullet world empties its DIRECT pybullet clients and keeps up
+      to four for the next world of the process; `bullet_engine.close_idle_clients()` frees them).
 
     What a world can do is declared by three class attributes, so a caller asks the world, never
     which world it is:
