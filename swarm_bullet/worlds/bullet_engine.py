@@ -123,7 +123,7 @@ class BulletSettings:
     # steady state): 7.4-7.5 straight from 1-2 m/s, 9 from an arc, 4.8 from a fast spin.
     braking_deceleration: float = rule(4.9, lo=0.0, lo_open=True, hi=1000.0, help="m/s^2 assumed by U5")
     # A spinning robot's footprint slips along its heading (paper-sim: up to 0.17 m/s at 10 rad/s);
-    # U5 counts that much closing per rad/s of spin (diff_drive.limit_closing). 0: U5 as before.
+    # U5 counts that much closing per rad/s of spin (diff_drive.limit_closing). 0 (default): no slip counted.
     spin_wobble: float = rule(0.0, lo=0.0, hi=1.0, help="m/s of footprint slip per rad/s of spin assumed by U5")
     contact_tolerance: float = rule(1e-4, lo=0.0, hi=0.1, help="m; a pair touches at this distance or less")
     # Contact processing threshold of the robot bodies (m): body-body contact points closer than
