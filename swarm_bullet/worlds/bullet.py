@@ -29,8 +29,8 @@ figures and the profile behind them):
 - DIRECT clients without pybullet's software renderer (`bullet_engine.connect_direct`): it turned
   every collision shape into visual data, most of the loading time.
 - a closed world's DIRECT clients are emptied and kept for the next world, up to
-  `bullet_engine.IDLE_CLIENTS` (`release_direct`): a new client costs 12-15 ms, 1.2 ms per robot
-  at n = 10.
+  `bullet_engine.IDLE_CLIENTS` (`release_direct`): making a new client is most of a small world's
+  loading (docs/physics.md, "Loading").
 - optional island anchors (``island_size`` robots per Bullet simulation island in each client, off
   by default; `bullet_engine.add_island_anchor`), the other way around the same scan.
 - ``contactProcessingThreshold=0`` on every link. A positive body threshold (speculative

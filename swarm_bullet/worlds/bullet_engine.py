@@ -161,9 +161,10 @@ def connect_direct() -> int:
 
 
 # DIRECT clients that closed worlds left, each emptied by resetSimulation, for the next world of
-# this process. A new client costs 12-15 ms (pybullet allocates and fills about 25 MB of pools per
-# client, fresh pages from the kernel) and an idle one keeps that memory, so at most IDLE_CLIENTS
-# are kept: enough for the worlds that a connect would cost most per robot (docs/physics.md, "Loading").
+# this process. Making a client is slow (pybullet allocates and fills about 25 MB of pools per
+# client, fresh pages from the kernel; timings in docs/physics.md, "Loading") and an idle one keeps
+# that memory, so at most IDLE_CLIENTS are kept: enough for the small worlds, where a connect costs
+# most per robot.
 IDLE_CLIENTS = 4
 _idle: list[int] = []
 
