@@ -22,6 +22,7 @@ from .meanshift_tables import (
     first_where,
     Moves,
     heard_value,
+    nearest_pair,
     nearest_target,
     neighbours_to_targets,
     run_firsts,
@@ -146,11 +147,20 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
         return
     i, j = i[ready], j[ready]
     radius = p.capture_fraction * spacing if p.capture_fraction > 0 else p.delta_1
-    d_on, k_on, pair = nearest_target(targets, P, j, n, radius)            # the target each leaver is on ...
-    d_on, k_on, pair = d_on[j], k_on[j], pair[j]
-    still = k_on >= 0
-    if targets.holder is not None:                                          # +1 / -1: beyond doubt
-        mark = np.where(pair >= 0, targets.holder[pair], 0)
+    mark = None                                                             # +1 / -1: beyond doubt
+    if radius <= targets.r_s:                                               # read from the sensed pairs
+        pair = nearest_pair(targets, j, n, radius)[j]                       # the target each leaver is on ...
+        still = pair >= 0
+        if not np.count_nonzero(still):
+            return
+        d_on, k_on = targets.dist[pair], targets.target[pair]               # (pair -1: never read below)
+        if targets.holder is not None:
+            mark = targets.holder[pair]
+    else:
+        d_on, k_on, _ = nearest_target(targets, P, j, n, radius)
+        d_on, k_on = d_on[j], k_on[j]
+        still = k_on >= 0
+    if mark is not None:
         still &= mark >= 0
         doubt = still & (mark == 0)
     else:

@@ -58,16 +58,18 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
         return (np.zeros(0), (np.zeros(0, bool) if with_occupancy else None)) + ((np.zeros(0, np.int8),) if with_holder else ())
     # work on the entries sorted by (target, distance): within a target's group, the entries before
     # entry a are the robots at most as far from q_k as robot a
-    groups = int(np.maximum.reduce(tk)) + 1
-    order, key_s = group_order(tk, td, p.r_s, groups)
-    ri_s, td_s, tk_s = ri[order], td[order], tk[order]
+    group_size = np.bincount(tk)                                            # entries per target k
+    groups = len(group_size)
+    order, key_s = group_order(tk, td, p.r_s, groups, keys=p.density_rule == "closer")
+    ri_s, td_s = ri[order], td[order]
     index = np.arange(e_count)
-    firsts = run_firsts(tk_s)
-    group_start = run_starts(tk_s, firsts)                                  # first entry of each one's group
+    group_start = (group_size.cumsum() - group_size)[tk[order]]            # first entry of each one's group
+    firsts = group_start == index
     if p.density_rule == "closer":
         # strictly nearer robots only: those before the first entry at the same distance (a tie: neither counts)
         key_firsts = run_firsts(key_s)                                      # all true: no tie at all
-        count = (index if np.count_nonzero(key_firsts) == e_count else run_starts(key_s, key_firsts)) - group_start
+        ties = np.count_nonzero(key_firsts) < e_count
+        count = (run_starts(key_s, key_firsts, index) if ties else index) - group_start
     else:
         count = index - group_start                                         # every earlier entry; mirrored below
     g = p.kappa_1 * gaussian(td_s, p.sigma)                                 # kappa_1 g(||p_j - q_k||), (5): all within r_s
@@ -160,7 +162,7 @@ def live_pairs(P: np.ndarray, Q: np.ndarray, ri: np.ndarray, tk: np.ndarray, td:
     if np.count_nonzero(positive) < len(positive):
         kept = positive.nonzero()[0]
         live, w_local = live[kept], w_local[kept]
-    order = group_order(ri[live], td[live], p.r_s, n)[0]
+    order = group_order(ri[live], td[live], p.r_s, n, keys=False)[0]
     live, w_local = live[order], w_local[order]
     ri = ri[live]
     tk = tk[live]

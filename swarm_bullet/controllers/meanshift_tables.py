@@ -14,9 +14,10 @@ import numpy as np
 from .safety import filled
 
 
-def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int) -> tuple[np.ndarray, np.ndarray]:
+def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int, keys: bool = True
+                ) -> tuple[np.ndarray, np.ndarray | None]:
     """The order that sorts entries by (group, dist), for integer groups in [0, groups) and distances in [0, r_s],
-    and the sorted keys (int64; equal keys are ties).
+    and the sorted keys (int64; equal keys are ties; None unless `keys`).
 
     key = group (2 r_s + 1) + dist is a float >= 0, and non-negative doubles order like their IEEE bit
     patterns read as int64. The entry index is written into the low bits of that pattern, so one
@@ -30,12 +31,13 @@ def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int) ->
     bits = max(count - 1, 1).bit_length()
     if groups * (2.0 * r_s + 1.0) * 2.0 ** (bits - 52) > 1e-7:             # the largest key's tie width: too coarse
         order = np.argsort(key, kind="stable")
-        return order, key[order].view(np.int64)
+        return order, key[order].view(np.int64) if keys else None
     low = (1 << bits) - 1
-    packed = key.view(np.int64) & ~low
+    packed = key.view(np.int64)
+    packed &= ~low
     packed |= np.arange(count)
     packed.sort()
-    return packed & low, packed & ~low
+    return packed & low, packed & ~low if keys else None
 
 
 def tie_width(groups: int, r_s: float, count: int) -> float:
@@ -46,9 +48,9 @@ def tie_width(groups: int, r_s: float, count: int) -> float:
     return top * 2.0 ** ((0 if top * 2.0 ** (bits - 52) > 1e-7 else bits) - 50)
 
 
-def run_starts(values: np.ndarray, firsts: np.ndarray | None = None) -> np.ndarray:
+def run_starts(values: np.ndarray, firsts: np.ndarray | None = None, index: np.ndarray | None = None) -> np.ndarray:
     """For a sorted array, the index of the first element equal to each element (`firsts`: run_firsts(values),
-    if known)."""
+    `index`: np.arange(len(values)), if known)."""
     firsts = run_firsts(values) if firsts is None else firsts
     if len(values) > 4096:                                                  # each run's first index, repeated
         start = firsts.nonzero()[0]                                         # over its run (about 2x faster
@@ -56,9 +58,8 @@ def run_starts(values: np.ndarray, firsts: np.ndarray | None = None) -> np.ndarr
         length[:-1] = start[1:] - start[:-1]
         length[-1:] = len(values) - start[-1:]
         return start.repeat(length)
-    index = np.arange(len(values))
-    index *= firsts                                                         # a run's first element keeps its index
-    return np.maximum.accumulate(index, out=index)                          # ... which the rest of the run carry
+    start = np.arange(len(values)) * firsts if index is None else index * firsts   # a run's first element keeps
+    return np.maximum.accumulate(start, out=start)                          # its index, the rest of the run carry it
 
 
 def run_firsts(groups: np.ndarray) -> np.ndarray:
@@ -108,25 +109,34 @@ def nearest_target(sensed: SensedTargets, P: np.ndarray, robots: np.ndarray, n: 
     """For the robots whose index is in `robots` (repeats allowed), the nearest target if that is within
     `within` m, as three arrays over all n robots: distance, target index and index of the pair in `sensed`;
     (inf, -1, -1) for a robot with none and for the robots not asked about. Read from the sensed pairs when
-    `within` <= r_s (they hold every target within r_s, with the distances the tree's nearest-neighbour query
-    returns; exact ties go to the lower target index), else from the tree (pair index -1)."""
+    `within` <= r_s (`nearest_pair`), else from the tree (pair index -1)."""
     dist = filled(n, np.inf)
     target = filled(n, -1, np.int64)
-    pair = filled(n, -1, np.int64)
-    if within > sensed.r_s:
-        d, k = sensed.tree.query(P[robots])
-        near = (d <= within).nonzero()[0]
-        dist[robots[near]], target[robots[near]] = d[near], k[near]
+    if within <= sensed.r_s:
+        pair = nearest_pair(sensed, robots, n, within)
+        found = (pair >= 0).nonzero()[0]
+        dist[found], target[found] = sensed.dist[pair[found]], sensed.target[pair[found]]
         return dist, target, pair
+    d, k = sensed.tree.query(P[robots])
+    near = (d <= within).nonzero()[0]
+    dist[robots[near]], target[robots[near]] = d[near], k[near]
+    return dist, target, filled(n, -1, np.int64)
+
+
+def nearest_pair(sensed: SensedTargets, robots: np.ndarray, n: int, within: float) -> np.ndarray:
+    """For the robots whose index is in `robots` (repeats allowed), the index in `sensed` of the pair with
+    its nearest target, if that is within `within` (<= r_s) m, as an array over all n robots (-1: none, or
+    not asked). The sensed pairs hold every target within r_s, with the distances the tree's
+    nearest-neighbour query returns; exact ties go to the lower target index."""
     asked = np.zeros(n, bool)
     asked[robots] = True
     sel = (asked[sensed.robot] & (sensed.dist <= within)).nonzero()[0]
-    c, d, k = sensed.robot[sel], sensed.dist[sel], sensed.target[sel]
-    order = np.lexsort((k, d, c))
+    c = sensed.robot[sel]
+    order = np.lexsort((sensed.target[sel], sensed.dist[sel], c))
     first = order[run_firsts(c[order])]
-    robot = c[first]
-    dist[robot], target[robot], pair[robot] = d[first], k[first], sel[first]
-    return dist, target, pair
+    pair = filled(n, -1, np.int64)
+    pair[c[first]] = sel[first]
+    return pair
 
 
 def neighbours_to_targets(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.ndarray,

@@ -31,6 +31,37 @@ class VacancyReports(NamedTuple):
     at_z: np.ndarray        # (n,) the same locations as complex x + iy
 
 
+def relay_keys(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray, stamp: np.ndarray | None = None,
+               own: tuple[np.ndarray, np.ndarray] | None = None, seen: np.ndarray | None = None,
+               own_seen: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """`freshest_relay`'s winner per robot as its key hop (n + 1) + index ((n + 1)^2: no candidate; the own
+    report's index is i, a neighbour's j), and the freshest stamp per robot (None without `stamp`).
+    Two group extrema instead of a sort: the key orders by (hop, index) exactly, and names the winner."""
+    key = hop[cj] * (n + 1) + cj
+    none = (n + 1) ** 2                                                     # above every key: hop <= n, j < n
+    freshest = best = None
+    if own is not None:
+        best = own[0] * (n + 1) + np.arange(n)                              # the own report ranks as i
+        if own_seen is not None:
+            best = np.where(own_seen, none, best)
+    if stamp is not None:
+        s = stamp[cj] if seen is None else np.where(seen, -np.inf, stamp[cj])
+        if own is not None:
+            s_own = np.array(own[1], dtype=float) if own_seen is None else np.where(own_seen, -np.inf, own[1])
+            freshest = s_own.copy()
+            np.maximum.at(freshest, ci, s)
+            best = np.where(s_own == freshest, best, none)
+        else:
+            freshest = filled(n, -np.inf)
+            np.maximum.at(freshest, ci, s)
+        alive = (s == freshest[ci]).nonzero()[0]
+        ci, key = ci[alive], key[alive]
+    if best is None:
+        best = filled(n, none, np.int64)
+    np.minimum.at(best, ci, key)
+    return best, freshest
+
+
 def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray, stamp: np.ndarray | None = None,
                    own: tuple[np.ndarray, np.ndarray] | None = None, seen: np.ndarray | None = None,
                    own_seen: np.ndarray | None = None, with_stamp: bool = False):
@@ -38,35 +69,14 @@ def freshest_relay(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray, stam
     fewest `hop`s, then the lowest index; -1 for a robot with no candidate. The candidates are the neighbours
     j over the pairs (ci, cj) (i != j, each j at most once per i), read at `hop[j]`, `stamp[j]`, and with
     `own` = (hop, stamp) per robot each robot's own report (`vacancy_memory`): it ranks as i (i is never
-    its own neighbour) and is returned as n + i. Two group extrema instead of a sort: hop (n + 1) + j orders
-    by (hop, j) exactly, and its minimum names j. `seen` (per pair, with `stamp`): the report counts as
-    stamp -inf, so it can win only where every candidate's stamp is -inf, which is no report at all;
+    its own neighbour) and is returned as n + i (`relay_keys`). `seen` (per pair, with `stamp`): the report
+    counts as stamp -inf, so it can win only where every candidate's stamp is -inf, which is no report at all;
     `own_seen` (per robot): the own report is no candidate. `with_stamp`: also return each robot's freshest
     stamp (-inf: none)."""
-    key = hop[cj] * (n + 1) + cj
-    none = (n + 1) ** 2                                                     # above every key: hop <= n, j < n
-    freshest = s_own = None
+    best, freshest = relay_keys(ci, cj, n, hop, stamp, own, seen, own_seen)
+    won = np.where(best < (n + 1) ** 2, best % (n + 1), -1)
     if own is not None:
         robots = np.arange(n)
-        own_key = own[0] * (n + 1) + robots
-        if own_seen is not None:
-            own_key = np.where(own_seen, none, own_key)
-    if stamp is not None:
-        s = stamp[cj] if seen is None else np.where(seen, -np.inf, stamp[cj])
-        freshest = filled(n, -np.inf)
-        np.maximum.at(freshest, ci, s)
-        if own is not None:
-            s_own = own[1] if own_seen is None else np.where(own_seen, -np.inf, own[1])
-            freshest = np.maximum(freshest, s_own)
-            own_key = np.where(s_own == freshest, own_key, none)
-        alive = (s == freshest[ci]).nonzero()[0]
-        ci, key = ci[alive], key[alive]
-    best = filled(n, none, np.int64)
-    np.minimum.at(best, ci, key)
-    if own is not None:
-        best = np.minimum(best, own_key)
-    won = np.where(best < none, best % (n + 1), -1)
-    if own is not None:
         won = np.where(won == robots, won + n, won)                         # i itself: its own report
     return (won, freshest) if with_stamp else won
 
@@ -86,12 +96,6 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
     seer = live.robot[first]                                                # the robots that see a vacancy
     at_broadcast = as_complex(state.vacancy_at)
     mine = (own.hop, own.stamp, own.at_z) if own is not None else (state.vacancy_hop, state.vacancy_stamp, at_broadcast)
-    # the reports as freshest_relay names them: j (a neighbour's broadcast), n + i (one's own), and last a
-    # "none" report that -1 (no candidate) reads
-    memory = mine if p.vacancy_memory else ((), (), ())
-    hop_prev = np.concatenate((state.vacancy_hop, memory[0], [n]))
-    stamp_prev = np.concatenate((state.vacancy_stamp, memory[1], [-np.inf]))
-    at_prev = np.concatenate((at_broadcast, memory[2], [complex(np.nan, np.nan)]))
     ci, cj = heard.i, heard.j
     stamped = p.vacancy_relay == "stamped"
     seen = own_seen = None
@@ -109,13 +113,17 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
             keep = (~seen).nonzero()[0]
             ci, cj, seen = ci[keep], cj[keep], None
     # the candidate with the smallest broadcast vacancy hop count, ties to the lowest index ("hop"),
-    # after the freshest report first ("stamped")
-    relay, freshest = freshest_relay(ci, cj, n, state.vacancy_hop, state.vacancy_stamp if stamped else None,
-                                     (mine[0], mine[1]) if p.vacancy_memory else None, seen, own_seen,
-                                     with_stamp=True)
-    relay_hop = hop_prev[relay]                                             # -1: the "none" report
-    at_r = at_prev[relay]                                                   # its report, x + iy
-    stamp_r = freshest if stamped else stamp_prev[relay]                    # the winner's stamp
+    # after the freshest report first ("stamped"); its key hop (n + 1) + index holds its hop count
+    best, freshest = relay_keys(ci, cj, n, state.vacancy_hop, state.vacancy_stamp if stamped else None,
+                                (mine[0], mine[1]) if p.vacancy_memory else None, seen, own_seen)
+    relay_hop, index = np.divmod(best, n + 1)                               # no candidate: hop n + 1, not valid
+    if p.vacancy_memory:
+        own_wins = index == np.arange(n)                                    # i itself: its own report
+        at_r = np.where(own_wins, mine[2], at_broadcast[index])            # the winner's report, x + iy
+        stamp_r = freshest if stamped else np.where(own_wins, mine[1], state.vacancy_stamp[index])
+    else:
+        at_r = at_broadcast[index]
+        stamp_r = freshest if stamped else state.vacancy_stamp[index]
     at_x, at_y = at_r.real, at_r.imag
     valid = (relay_hop < n) & np.isfinite(at_x)
     if stamped:
@@ -124,7 +132,7 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
             # a robot that sees no free target discards a report of a vacancy within its own range Q_i
             in_range = np.hypot(at_x - P[:, 0], at_y - P[:, 1]) <= p.r_s - p.target_margin  # nan: False
             valid &= ~in_range
-    hop = np.where(valid, np.minimum(relay_hop + 1, n), n).astype(np.int64, copy=False)
+    hop = np.where(valid, relay_hop + 1, n)                                 # valid: relay_hop + 1 <= n
     hop[seer] = 0
     at_z = np.where(valid, at_r, complex(np.nan, np.nan))
     at_z[seer] = as_complex(Q)[live.target[first]]
