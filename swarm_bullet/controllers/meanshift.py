@@ -396,12 +396,11 @@ def pair_weights(live: LivePairs, grad: np.ndarray, is_blocked: np.ndarray | Non
     needed). Every pair here is live (plain psi > 0): the others have weight 0 whatever phi is."""
     ri = live.robot
     gnorm = np.hypot(grad[:, 0], grad[:, 1])
-    no_phi = gnorm == 0                                                     # phi = 0 when grad h_i = 0
+    with_phi = gnorm != 0                                                   # phi = 0 when grad h_i = 0
     if is_blocked is not None:
-        no_phi |= is_blocked
-    no_phi = no_phi[ri]
-    w = np.where(no_phi, live.plain_weight, 0.0)
-    idx = (~no_phi).nonzero()[0]
+        with_phi &= ~is_blocked
+    idx = with_phi[ri].nonzero()[0]
+    w = live.plain_weight.copy()                                            # phi = 0: the plain weight
     r = ri[idx]
     g, o = as_complex(grad)[r], live.offset[idx]
     # cos of the angle; a robot exactly on q_k gets cos = 0, phi = 1/2
@@ -437,8 +436,7 @@ def roles_and_weights(P: np.ndarray, heard: NeighbourPairs, h_prev: np.ndarray, 
         w, gnorm, cos = pair_weights(live, grad, None, p)
         some_live = np.zeros(n, bool)
         some_live[live.robot] = True
-        blocked = has_targets & ~some_live                                  # no live pair: every psi is 0
-        h_new = np.where(blocked, 0, h_common)
+        h_new = np.where(some_live, h_common, 0)                            # no live pair: blocked, every psi is 0
     return np.where(has_targets, h_new, h_prev).astype(np.int64), w, grad, gnorm, cos
 
 
@@ -447,10 +445,9 @@ def mean_shift_velocity(live: LivePairs, w: np.ndarray, n: int, p: MeanShiftPara
     """Eq. (14): v^p_i = kappa_rho sum_k w_ik (q_k - p_i) / sum_k w_ik, with the weights w_ik times
     exp(-d^2 / 2 b^2) when distance_bandwidth b > 0 (`w` is scaled in place). Returns (v^p, "some weight
     is positive" per robot, the weights used); v^p = 0 when every weight is 0."""
-    if p.distance_bandwidth > 0:                                            # w >= 0: only w > 0 can change
-        pos = w.nonzero()[0]
-        tp = live.dist[pos]
-        w[pos] *= np.exp((tp * tp) / (-2.0 * p.distance_bandwidth ** 2))  # = -(d d) / (2 b^2), bit for bit
+    if p.distance_bandwidth > 0:                                            # w >= 0, and 0 x a factor in (0, 1] is 0
+        d = live.dist
+        w *= np.exp((d * d) / (-2.0 * p.distance_bandwidth ** 2))          # = -(d d) / (2 b^2), bit for bit
     ri, ox, oy = live.robot, live.offset.real, live.offset.imag
     wsum = np.bincount(ri, weights=w, minlength=n)
     positive = wsum > 0
@@ -523,7 +520,9 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, moves,
                       lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n))
     moves.apply(mean_shift, gain)                                           # at the capture gain
-    guidance = guidance_velocity(P, Q, ~has_targets, state.target_tree, p)  # (12)-(13)
+    outside = ~has_targets
+    # (12)-(13); None: no robot outside, so v^a = 0 for all
+    guidance = guidance_velocity(P, Q, outside, state.target_tree, p) if np.count_nonzero(outside) else None
 
     reports, escape = relay_and_escape(P, Q, live, w, free, state, heard, nb, sensed, has_targets, positive,
                                        own_report, n, p)
@@ -531,12 +530,15 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     if np.count_nonzero(escaping):
         if p.escape_yields:
             escape = yield_to_capturers(escape, escaping, heard, state.capturing, n, p)
-        guidance[escaping] = 0.0                                            # the report replaces (13)
+        if guidance is not None:
+            guidance[escaping] = 0.0                                        # the report replaces (13)
 
     # collision avoidance (16) over j in N_i with d_ij <= r_avoid (never i itself), then the bound
     avoidance = avoidance_velocity(P, nb.i, nb.j, nb.dist, p.r_avoid, p.kappa_c, avoided_pairs(nb, capturing, active, p, failed),
                                    nb.offset)
-    v = guidance + mean_shift + avoidance + escape                          # eq. (11)
+    # eq. (11); with v^a = 0 for all, 0 + v^p would only turn a -0 into 0, as adding the avoidance does
+    # anyway (a sum from np.bincount is never -0)
+    v = (mean_shift if guidance is None else guidance + mean_shift) + avoidance + escape
     v = bound_velocity(v, P, nb.i, nb.j, nb.dist, sensed.dt, p.r_body, p.v_max, rule=p.speed_bound,
                        margin=p.bound_margin, clearance=p.body_clearance, offsets=nb.offset,
                        slide_below=p.slide_below)                            # (17)-(18)

@@ -68,8 +68,8 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
             if live.holder is None:
                 win, doubt = ~check, check.nonzero()[0]
             else:
-                mark = live.holder[first]
-                win, doubt = ~check | (mark > 0), (check & (mark == 0)).nonzero()[0]
+                mark = np.where(check, live.holder[first], 1)                   # 1: beyond doubt too
+                win, doubt = mark > 0, (mark == 0).nonzero()[0]
             if len(doubt):
                 win[doubt] = nearest_holder(nb, P, Q, ri[first[doubt]], live.target[first[doubt]], td[first[doubt]], n)
             if np.count_nonzero(win) < len(win):

@@ -151,10 +151,12 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         allowed = margin * np.maximum(d - 2.0 * r_body - clearance, 0.0) / (2.0 * dt)
         bind = (closing > allowed).nonzero()[0]
         if len(bind):
+            # every ratio is < 1 (closing > allowed >= 0), so the scale is at most 1
             scale = group_min(allowed[bind] / np.maximum(closing[bind], 1e-12), i[bind], n, empty=1.0)
-            v_scaled = v * np.minimum(scale, 1.0)[:, None]
-            if rule == "pairwise" and slide_below > 0 and np.count_nonzero(scale < slide_below):
-                v_scaled = slide_stalled(v, v_scaled, scale < slide_below, positions, ni, nj, nd, dt, r_body,
+            v_scaled = v * scale[:, None]
+            stalled = scale < slide_below if rule == "pairwise" and slide_below > 0 else None
+            if stalled is not None and np.count_nonzero(stalled):
+                v_scaled = slide_stalled(v, v_scaled, stalled, positions, ni, nj, nd, dt, r_body,
                                          v_max, margin, clearance, offsets)
             v = v_scaled
             speed = np.hypot(v[:, 0], v[:, 1])
