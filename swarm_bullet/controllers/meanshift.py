@@ -526,7 +526,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 
     reports, escape = relay_and_escape(P, Q, live, w, free, state, heard, nb, sensed, has_targets, positive,
                                        own_report, n, p)
-    escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
+    escaping = as_complex(escape) != 0                                      # either component != 0
     if np.count_nonzero(escaping):
         if p.escape_yields:
             escape = yield_to_capturers(escape, escaping, heard, state.capturing, n, p)

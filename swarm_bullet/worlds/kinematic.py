@@ -52,9 +52,9 @@ class KinematicWorld:
         if self._any_frozen:
             v = np.where(self._frozen[:, None], 0.0, v)
         self._p = self._p + v * self.dt                                     # eq. (1), zero-order hold
-        moving = (np.einsum("ij,ij->i", v, v) > 1e-12).nonzero()[0]
-        v_moving = v[moving]
-        self._theta[moving] = np.arctan2(v_moving[:, 1], v_moving[:, 0])
+        vx, vy = v[:, 0], v[:, 1]
+        moving = (vx * vx + vy * vy > 1e-12).nonzero()[0]
+        self._theta[moving] = np.arctan2(vy[moving], vx[moving])
         self._t += self.dt
 
     @property
