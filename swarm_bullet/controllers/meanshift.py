@@ -406,7 +406,7 @@ def pair_weights(live: LivePairs, grad: np.ndarray, is_blocked: np.ndarray | Non
     # cos of the angle; a robot exactly on q_k gets cos = 0, phi = 1/2
     cos_needed = (g.real * o.real + g.imag * o.imag) / np.maximum(gnorm[r] * live.dist[idx], 1e-12)
     phi = np.arccos(np.minimum(np.maximum(cos_needed, -1.0), 1.0)) / np.pi
-    w[idx] = weight((p.omega_1 * live.density[idx] + p.omega_2 * phi) / p.rho_0)
+    w[idx] = weight((p.omega_1 * live.density[idx] + p.omega_2 * phi) / p.rho_0, nonnegative=True)  # rho, phi >= 0
     cos = np.zeros(len(ri))
     cos[idx] = cos_needed
     return w, gnorm, cos
@@ -584,10 +584,11 @@ def avoided_pairs(nb: NeighbourPairs, capturing: np.ndarray, active: np.ndarray,
 
 
 def own_memory_of(h_new: np.ndarray, reports: VacancyReports) -> dict:
-    """The private copies `own_memory` keeps of this cycle's h_i and vacancy report (fresh copies: the
-    broadcast arrays are delayed or kept by the fault layer on their own)."""
-    return {"own_hop": h_new.copy(), "own_vacancy_hop": np.array(reports.hop, copy=True),
-            "own_vacancy_at": np.array(reports.at, copy=True), "own_vacancy_stamp": np.array(reports.stamp, copy=True)}
+    """The private copies `own_memory` keeps of this cycle's h_i and vacancy report. They are the broadcast
+    arrays themselves: nothing writes into a state's arrays (each cycle and the fault layer build new ones),
+    so what the fault layer delays, keeps or silences stays apart from them."""
+    return {"own_hop": h_new, "own_vacancy_hop": reports.hop, "own_vacancy_at": reports.at,
+            "own_vacancy_stamp": reports.stamp}
 
 
 make_params = make_params_for("meanshift", MeanShiftParams, PRESETS)

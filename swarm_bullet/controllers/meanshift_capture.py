@@ -100,7 +100,8 @@ def nearest_holder(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robots: np.
     index? A robot at least as near q_k as i is within 2 ||q_k - p_i|| of i, so within r_s for a target
     in the capture radius: the neighbour pairs N_i hold every rival."""
     _, c, j, d_j = neighbours_to_targets(nb, P, Q, robots, targets, n)
-    beaten = (d_j < dist[c] - 1e-9) | ((np.abs(d_j - dist[c]) <= 1e-9) & (j < robots[c]))
+    d_i = dist[c]
+    beaten = (d_j < d_i - 1e-9) | ((np.abs(d_j - d_i) <= 1e-9) & (j < robots[c]))
     return np.bincount(c, weights=beaten, minlength=len(robots)) == 0
 
 

@@ -13,12 +13,19 @@ if TYPE_CHECKING:
     from .meanshift import MeanShiftParams
 
 
-def weight(z: np.ndarray, below_one: bool = False) -> np.ndarray:
+def weight(z: np.ndarray, below_one: bool = False, nonnegative: bool = False) -> np.ndarray:
     """psi(z), eq. (15): 1 for z <= 0, (1 + cos(pi z)) / 2 for 0 < z < 1, 0 for z >= 1 (`below_one`: every
-    z is known to be < 1)."""
+    z is known to be < 1; `nonnegative`: every z is known to be >= 0, and then z = 0 needs no case of its
+    own: (1 + cos 0) / 2 is 1 exactly)."""
     z = np.asarray(z, dtype=float)
-    out = (z <= 0.0).astype(float)
-    mid = ((z > 0.0) if below_one else (z > 0.0) & (z < 1.0)).nonzero()[0]  # cos only where it is needed
+    if nonnegative and below_one:
+        return 0.5 * (1.0 + np.cos(np.pi * z))
+    if nonnegative:
+        out = np.zeros(z.shape)
+        mid = (z < 1.0).nonzero()                                           # cos only where it is needed
+    else:
+        out = (z <= 0.0).astype(float)
+        mid = ((z > 0.0) if below_one else (z > 0.0) & (z < 1.0)).nonzero()
     out[mid] = 0.5 * (1.0 + np.cos(np.pi * z[mid]))
     return out
 
@@ -157,7 +164,7 @@ def live_pairs(P: np.ndarray, Q: np.ndarray, ri: np.ndarray, tk: np.ndarray, td:
     (`holder`: per input pair, see holder_marks)."""
     z_local = p.omega_1 * density / p.rho_0                                 # psi(z_local): psi of the plain density
     live = (z_local < 1.0).nonzero()[0]                                     # psi(z) = 0 for z >= 1 (15) ...
-    w_local = weight(z_local[live], below_one=True)
+    w_local = weight(z_local[live], below_one=True, nonnegative=True)   # rho >= 0
     positive = w_local > 0                                                  # ... and where cos(pi z) rounds to -1
     if np.count_nonzero(positive) < len(positive):
         kept = positive.nonzero()[0]

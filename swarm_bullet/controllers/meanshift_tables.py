@@ -11,7 +11,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .safety import filled
+from .safety import as_complex, filled
 
 
 def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int, keys: bool = True
@@ -148,8 +148,8 @@ def neighbours_to_targets(nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray, robo
     slot[robots] = np.arange(len(robots))
     sel = (slot[nb.i] >= 0).nonzero()[0]
     c, j = slot[nb.i[sel]], nb.j[sel]
-    to = Q[targets[c]] - P[j]
-    return sel, c, j, np.hypot(to[:, 0], to[:, 1])
+    to = as_complex(Q)[targets[c]] - as_complex(P)[j]
+    return sel, c, j, np.hypot(to.real, to.imag)
 
 
 class Moves:
