@@ -88,7 +88,7 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
         first_sq = to_first.real * to_first.real + to_first.imag * to_first.imag
     if saturating:
         saturated = (count > 0) & (p.omega_1 * g[group_start] / p.rho_0 >= 1.0) & (first_sq <= p.r_s * p.r_s)
-        count = np.where(saturated, 0, count)
+        np.putmask(count, saturated, 0)                                     # (count is a fresh array)
     # entry e is paired with count[e] candidates j: the entries group_start[e] .. group_start[e] + count[e] - 1,
     # laid out in one flat array, entry after entry
     a = index.repeat(count)                                                 # entry a, once per candidate j ...
@@ -100,7 +100,7 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
     keep = dx * dx + dy * dy <= p.r_s * p.r_s                               # j in N_i
     summed = np.bincount(a, weights=g[b] * keep, minlength=e_count).astype(float, copy=False)  # (int if no triple)
     if saturated is not None:
-        summed[saturated] = np.inf
+        np.putmask(summed, saturated, np.inf)
     density = np.empty(e_count)
     density[order] = summed
     occupied = None
@@ -135,7 +135,7 @@ def holder_marks(order: np.ndarray, td_s: np.ndarray, firsts: np.ndarray, group_
     d_first = td_s[group_start]
     beaten_s = (td_s - d_first > 1e-9 + 1e-11) & (first_sq < (r_s - 1e-9) ** 2)
     marks = np.empty(len(order), np.int8)
-    marks[order] = sole_s.view(np.int8) - beaten_s.view(np.int8)            # the two never hold together
+    marks[order] = np.subtract(sole_s, beaten_s, dtype=np.int8)             # the two never hold together
     return marks
 
 
