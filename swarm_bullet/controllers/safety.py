@@ -135,14 +135,15 @@ def bound_velocity(v: np.ndarray, positions: np.ndarray, ni: np.ndarray, nj: np.
         v = np.asarray(v, dtype=float)
         if rule == "slide":
             v = slide_off(v, positions, ni, nj, nd, dt, r_body, margin, clearance, offsets)
-        # a pair can only bind if its allowed closing speed is below |v_i| (closing <= |v_i|): only pairs
-        # nearer than the distance at which the allowed speed reaches the fastest |v_i| (with a margin
+        # a pair can only bind if its allowed closing speed is below |v_i| (closing <= |v_i|): only the pairs
+        # of robot i nearer than the distance at which the allowed speed reaches its own |v_i| (with a margin
         # for rounding) are evaluated; the others have ratio 1, as a robot with no neighbour
         speed = np.hypot(v[:, 0], v[:, 1])                                  # |v_i| (kept while v is)
-        fastest = np.fmax.reduce(speed) * (1.0 + 1e-9) if n else 0.0       # nan: not a speed
-        reach = (2.0 * r_body + clearance + 2.0 * dt * fastest / margin) * (1.0 + 1e-9) + 1e-12 \
-            if margin > 0 and dt > 0 else np.inf
-        near = (nd < reach).nonzero()[0]
+        if margin > 0 and dt > 0:                                           # (a nan |v_i|: no pair, and none binds)
+            reach = (2.0 * r_body + clearance) * (1.0 + 1e-9) + 1e-12 + (2.0 * dt / margin * (1.0 + 1e-9) ** 2) * speed
+            near = (nd < reach[ni]).nonzero()[0]
+        else:
+            near = np.arange(len(nd))
         i, d = ni[near], nd[near]
         o = _offsets_of(near, positions, ni, nj, offsets)
         vz = as_complex(v)[i]
