@@ -179,8 +179,13 @@ def yield_to_capturers(escape: np.ndarray, escaping: np.ndarray, heard: Neighbou
     ux, uy = o.real / minus_d, o.imag / minus_d                             # (p_j - p_i) / d_ij (-x / d, bit for bit)
     e = as_complex(escape)[pi]
     into = np.maximum(e.real * ux + e.imag * uy, 0.0)
-    speed = np.hypot(escape[:, 0], escape[:, 1])
-    escape = escape - columns(np.bincount(pi, weights=into * ux, minlength=n),
-                              np.bincount(pi, weights=into * uy, minlength=n))
-    new_speed = np.hypot(escape[:, 0], escape[:, 1])
-    return escape * np.where(new_speed > speed, speed / np.maximum(new_speed, 1e-12), 1.0)[:, None]
+    rows = escaping.nonzero()[0]                                            # only these rows change (every pi is one)
+    slot = np.searchsorted(rows, pi)
+    mine = escape[rows]
+    speed = np.hypot(mine[:, 0], mine[:, 1])
+    mine = mine - columns(np.bincount(slot, weights=into * ux, minlength=len(rows)),
+                          np.bincount(slot, weights=into * uy, minlength=len(rows)))
+    new_speed = np.hypot(mine[:, 0], mine[:, 1])
+    out = escape.copy()
+    out[rows] = mine * np.where(new_speed > speed, speed / np.maximum(new_speed, 1e-12), 1.0)[:, None]
+    return out
