@@ -11,6 +11,7 @@ from scipy.spatial import cKDTree
 from swarm_bullet.controllers import meanshift as ms
 from swarm_bullet.controllers import meanshift_density as dens
 from swarm_bullet.controllers import meanshift_tables as tables
+from swarm_bullet.controllers import meanshift_vacancy as vac
 from swarm_bullet.controllers.base import Sensed
 from swarm_bullet.placement import start_positions
 from swarm_bullet.shapes import make_shape
@@ -84,3 +85,64 @@ def test_runs_are_the_same_without_the_holder_marks(monkeypatch):
     monkeypatch.setattr(dens, "holder_marks", lambda order, *_: np.zeros(len(order), np.int8))
     without = _run("dna", 60, 120, {})
     assert all(np.array_equal(a, b, equal_nan=a.dtype.kind == "f") for a, b in zip(with_marks, without))
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a).view(np.uint8)
+
+
+def test_psi_without_its_zero_case_is_the_same_where_z_is_not_negative():
+    rng = np.random.default_rng(4)
+    z = np.concatenate(([0.0, 1.0, 1.0 - 2.0 ** -53, 5e-324], rng.random(2000), 3.0 * rng.random(2000)))
+    assert np.array_equal(_bits(dens.weight(z)), _bits(dens.weight(z, nonnegative=True)))
+    below = z[z < 1.0]
+    assert np.array_equal(_bits(dens.weight(below)), _bits(dens.weight(below, below_one=True, nonnegative=True)))
+
+
+def _bound_over_every_pair(v, ni, nd, offsets, dt, r_body, v_max, margin, clearance):
+    """The "pairwise" bound and (18) evaluated over every neighbour pair, with no reach filter."""
+    vz = v.view(complex).ravel()[ni]
+    closing = (vz.real * offsets.real + vz.imag * offsets.imag) * (-1.0 / np.maximum(nd, 1e-12))
+    allowed = margin * np.maximum(nd - 2.0 * r_body - clearance, 0.0) / (2.0 * dt)
+    bind = (closing > allowed).nonzero()[0]
+    scale = np.ones(len(v))
+    np.minimum.at(scale, ni[bind], allowed[bind] / np.maximum(closing[bind], 1e-12))
+    v = v * np.minimum(scale, 1.0)[:, None]
+    speed = np.hypot(v[:, 0], v[:, 1])
+    return v * np.where(speed > v_max, v_max / np.maximum(speed, 1e-12), 1.0)[:, None]
+
+
+def test_the_bound_reach_of_each_robot_leaves_out_no_binding_pair():
+    """bound_velocity only evaluates a robot's pairs within the reach of its own speed: with slow, ordinary
+    and very fast robots mixed (one fast robot used to make every pair near), the result is the same as
+    evaluating every pair, bit for bit."""
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        P = rng.uniform(0, 4, (80, 2))
+        v = rng.normal(0, 1, (80, 2)) * rng.choice([0.0, 0.01, 1.0, 30.0], (80, 1))
+        ni, nj, nd, offsets = ms.neighbour_pairs(P, 1.7, offsets=True)
+        got = ms.bound_velocity(v, P, ni, nj, nd, 0.1, 0.15, 2.0, rule="pairwise", margin=0.95, clearance=0.02,
+                                offsets=offsets)
+        want = _bound_over_every_pair(v, ni, nd, offsets, 0.1, 0.15, 2.0, 0.95, 0.02)
+        assert np.array_equal(_bits(got), _bits(want))
+
+
+def test_yield_to_capturers_changes_only_the_escaping_rows_as_over_every_robot():
+    rng = np.random.default_rng(8)
+    p = ms.MeanShiftParams()
+    for _ in range(20):
+        P = rng.uniform(0, 4, (60, 2))
+        nb = tables.NeighbourPairs(*ms.neighbour_pairs(P, 1.7, offsets=True))
+        escaping = rng.random(60) < 0.3
+        escape = np.where(escaping[:, None], rng.normal(0, 2, (60, 2)), 0.0)
+        capturing = rng.random(60) < 0.5
+        got = vac.yield_to_capturers(escape, escaping, nb, capturing, 60, p)
+        press = (escaping[nb.i] & capturing[nb.j] & (nb.dist < p.r_avoid)).nonzero()[0]   # the plain form
+        i, o, d = nb.i[press], nb.offset[press], -np.maximum(nb.dist[press], 1e-12)
+        ux, uy = o.real / d, o.imag / d
+        into = np.maximum(escape[i, 0] * ux + escape[i, 1] * uy, 0.0)
+        speed = np.hypot(escape[:, 0], escape[:, 1])
+        out = escape - np.stack((np.bincount(i, into * ux, 60), np.bincount(i, into * uy, 60)), axis=1)
+        new_speed = np.hypot(out[:, 0], out[:, 1])
+        want = out * np.where(new_speed > speed, speed / np.maximum(new_speed, 1e-12), 1.0)[:, None]
+        assert np.array_equal(_bits(got), _bits(want))
