@@ -380,10 +380,11 @@ def aged_by(hop_stamp: np.ndarray | None, heard: NeighbourPairs, sensed: Sensed,
 def hop_counts(heard: NeighbourPairs, h_prev: np.ndarray, n: int, p: MeanShiftParams,
                aged: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eq. (7) for a robot that is not blocked: h_i = min over j in N_i of h_j (last cycle's broadcasts) + 1,
-    capped at n. `aged` (hop_age): cycles added to each heard pair's h_j. Returns (h_j per heard pair,
-    h_i^min over j != i (inf: no neighbour), that h_i)."""
+    capped at n. `aged` (hop_age): cycles added to each heard pair's h_j. Returns (h_j per heard pair, as
+    floats, h_i^min over j != i (inf: no neighbour), that h_i)."""
     h_prev_j = h_prev[heard.j] if aged is None else np.minimum(h_prev[heard.j] + aged, n)
-    h_min = group_min(h_prev_j.astype(float), heard.i, n, empty=np.inf)  # min over j in N_i, j != i
+    h_prev_j = h_prev_j.astype(float)                                       # (exact: h <= n)
+    h_min = group_min(h_prev_j, heard.i, n, empty=np.inf)                  # min over j in N_i, j != i
     h_min_eq7 = np.minimum(h_min, h_prev) if p.self_in_neighbourhood else h_min
     return h_prev_j, h_min, np.minimum(h_min_eq7 + 1, n)
 
