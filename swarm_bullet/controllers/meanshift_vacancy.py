@@ -43,14 +43,16 @@ def relay_keys(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray, stamp: n
     if own is not None:
         best = own[0] * (n + 1) + np.arange(n)                              # the own report ranks as i
         if own_seen is not None:
-            best = np.where(own_seen, none, best)
+            np.putmask(best, own_seen, none)
     if stamp is not None:
-        s = stamp[cj] if seen is None else np.where(seen, -np.inf, stamp[cj])
+        s = stamp[cj]                                                       # (a fresh array)
+        if seen is not None:
+            np.putmask(s, seen, -np.inf)
         if own is not None:
             s_own = np.array(own[1], dtype=float) if own_seen is None else np.where(own_seen, -np.inf, own[1])
             freshest = s_own.copy()
             np.maximum.at(freshest, ci, s)
-            best = np.where(s_own == freshest, best, none)
+            np.putmask(best, s_own != freshest, none)
         else:
             freshest = filled(n, -np.inf)
             np.maximum.at(freshest, ci, s)
@@ -132,11 +134,15 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
             # a robot that sees no free target discards a report of a vacancy within its own range Q_i
             in_range = np.hypot(at_x - P[:, 0], at_y - P[:, 1]) <= p.r_s - p.target_margin  # nan: False
             valid &= ~in_range
-    hop = np.where(valid, relay_hop + 1, n)                                 # valid: relay_hop + 1 <= n
+    invalid = ~valid
+    hop = relay_hop + 1                                                     # valid: relay_hop + 1 <= n
+    np.putmask(hop, invalid, n)
     hop[seer] = 0
-    at_z = np.where(valid, at_r, complex(np.nan, np.nan))
+    at_z = at_r                                                             # (fresh arrays: written in place)
+    np.putmask(at_z, invalid, complex(np.nan, np.nan))
     at_z[seer] = as_complex(Q)[live.target[first]]
-    stamp = np.where(valid, stamp_r, -np.inf)
+    stamp = stamp_r
+    np.putmask(stamp, invalid, -np.inf)
     stamp[seer] = t_now
     return VacancyReports(hop, at_z.view(float).reshape(n, 2), stamp, at_z)
 
