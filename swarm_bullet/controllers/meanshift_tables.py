@@ -170,5 +170,5 @@ class Moves:
         per robot)."""
         robots = self.moved.nonzero()[0]
         if len(robots):
-            scale = gain[robots][:, None] if np.ndim(gain) else gain
+            scale = gain[robots][:, None] if isinstance(gain, np.ndarray) else gain
             mean_shift[robots] = scale * self.offset[robots].view(float).reshape(-1, 2)
