@@ -467,7 +467,8 @@ def guidance_velocity(P: np.ndarray, Q: np.ndarray, outside: np.ndarray, target_
         P_out = P[outside]
         _, nearest = target_tree.query(P_out)
         to_target = Q[nearest] - P_out
-        guidance[outside] = p.kappa_a * to_target / np.maximum(np.hypot(to_target[:, 0], to_target[:, 1]), 1e-12)[:, None]
+        rows = p.kappa_a * to_target / np.maximum(np.hypot(to_target[:, 0], to_target[:, 1]), 1e-12)[:, None]
+        as_complex(guidance)[outside] = rows.view(complex).ravel()         # (a 1-d write: cheaper)
     return guidance
 
 

@@ -166,9 +166,10 @@ class Moves:
         self.offset[robots] = offsets
 
     def apply(self, mean_shift: np.ndarray, gain: Any) -> None:
-        """Overwrite the moved robots' rows of `mean_shift` with gain (q_k - p_i) (`gain`: a number or one
-        per robot)."""
+        """Overwrite the moved robots' rows of `mean_shift` (a C-contiguous (n, 2) float array) with
+        gain (q_k - p_i) (`gain`: a number or one per robot)."""
         robots = self.moved.nonzero()[0]
         if len(robots):
             scale = gain[robots][:, None] if isinstance(gain, np.ndarray) else gain
-            mean_shift[robots] = scale * self.offset[robots].view(float).reshape(-1, 2)
+            rows = scale * self.offset[robots].view(float).reshape(-1, 2)
+            as_complex(mean_shift)[robots] = rows.view(complex).ravel()          # (a 1-d write: cheaper)

@@ -165,8 +165,9 @@ def vacancy_escape(P: np.ndarray, reports: VacancyReports, stuck: np.ndarray, st
         stuck &= ~waiting
     stuck = stuck.nonzero()[0]
     to_vacancy = at_z[stuck] - as_complex(P)[stuck]
-    escape[stuck] = (p.vacancy_speed * to_vacancy.view(float).reshape(-1, 2)
-                     / np.maximum(np.hypot(to_vacancy.real, to_vacancy.imag), 1e-12)[:, None])
+    rows = (p.vacancy_speed * to_vacancy.view(float).reshape(-1, 2)
+            / np.maximum(np.hypot(to_vacancy.real, to_vacancy.imag), 1e-12)[:, None])
+    as_complex(escape)[stuck] = rows.view(complex).ravel()                 # (a 1-d write: cheaper)
     return escape
 
 
@@ -183,15 +184,18 @@ def yield_to_capturers(escape: np.ndarray, escaping: np.ndarray, heard: Neighbou
     pi, o, d = ni[press], heard.offset[press], np.maximum(nd[press], 1e-12)
     minus_d = -d
     ux, uy = o.real / minus_d, o.imag / minus_d                             # (p_j - p_i) / d_ij (-x / d, bit for bit)
-    e = as_complex(escape)[pi]
+    z = as_complex(escape)
+    e = z[pi]
     into = np.maximum(e.real * ux + e.imag * uy, 0.0)
     rows = escaping.nonzero()[0]                                            # only these rows change (every pi is one)
     slot = np.searchsorted(rows, pi)
-    mine = escape[rows]
-    speed = np.hypot(mine[:, 0], mine[:, 1])
+    mine = z[rows]
+    speed = np.hypot(mine.real, mine.imag)
+    mine = mine.view(float).reshape(-1, 2)
     mine = mine - columns(np.bincount(slot, weights=into * ux, minlength=len(rows)),
                           np.bincount(slot, weights=into * uy, minlength=len(rows)))
     new_speed = np.hypot(mine[:, 0], mine[:, 1])
     out = escape.copy()
-    out[rows] = mine * np.where(new_speed > speed, speed / np.maximum(new_speed, 1e-12), 1.0)[:, None]
+    mine = mine * np.where(new_speed > speed, speed / np.maximum(new_speed, 1e-12), 1.0)[:, None]
+    as_complex(out)[rows] = mine.view(complex).ravel()                     # (a 1-d write: cheaper)
     return out
