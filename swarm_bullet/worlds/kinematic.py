@@ -53,8 +53,7 @@ class KinematicWorld:
             v = np.where(self._frozen[:, None], 0.0, v)
         self._p = self._p + v * self.dt                                     # eq. (1), zero-order hold
         vx, vy = v[:, 0], v[:, 1]
-        moving = (vx * vx + vy * vy > 1e-12).nonzero()[0]
-        self._theta[moving] = np.arctan2(vy[moving], vx[moving])
+        np.putmask(self._theta, vx * vx + vy * vy > 1e-12, np.arctan2(vy, vx))   # only the moving robots turn
         self._t += self.dt
 
     @property
