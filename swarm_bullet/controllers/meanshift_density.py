@@ -67,9 +67,9 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
     # entry a are the robots at most as far from q_k as robot a
     group_size = np.bincount(tk)                                            # entries per target k
     groups = len(group_size)
-    order, key_s = group_order(tk, td, p.r_s, groups, keys=p.density_rule == "closer")
-    ri_s, td_s = ri[order], td[order]
     index = np.arange(e_count)
+    order, key_s = group_order(tk, td, p.r_s, groups, keys=p.density_rule == "closer", index=index)
+    ri_s, td_s = ri[order], td[order]
     group_start = (group_size.cumsum() - group_size)[tk[order]]            # first entry of each one's group
     firsts = group_start == index
     if p.density_rule == "closer":

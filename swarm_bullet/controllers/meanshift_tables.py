@@ -14,10 +14,10 @@ import numpy as np
 from .safety import as_complex, filled
 
 
-def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int, keys: bool = True
-                ) -> tuple[np.ndarray, np.ndarray | None]:
+def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int, keys: bool = True,
+                index: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
     """The order that sorts entries by (group, dist), for integer groups in [0, groups) and distances in [0, r_s],
-    and the sorted keys (int64; equal keys are ties; None unless `keys`).
+    and the sorted keys (int64; equal keys are ties; None unless `keys`). `index`: np.arange(len(group)), if known.
 
     key = group (2 r_s + 1) + dist is a float >= 0, and non-negative doubles order like their IEEE bit
     patterns read as int64. The entry index is written into the low bits of that pattern, so one
@@ -35,7 +35,7 @@ def group_order(group: np.ndarray, dist: np.ndarray, r_s: float, groups: int, ke
     low = (1 << bits) - 1
     packed = key.view(np.int64)
     packed &= ~low
-    packed |= np.arange(count)
+    packed |= np.arange(count) if index is None else index
     packed.sort()
     return packed & low, packed & ~low if keys else None
 
