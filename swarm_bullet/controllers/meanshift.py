@@ -513,11 +513,12 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     gain = capture_gains(nb, n, p, active if failed else None)
     goal = filled(n, -1, np.int64) if p.shift_commit else None
     moves = Moves(n)                                                        # straight onto a target
+    movable = (h_own < n) & (gnorm > 0) if p.shift_angle > 0 else None     # a blocked robot within reach
     capturing, shifting = capture_and_shift(live, w, gnorm, cos, moves, h_own, state.spacing, n, p,
-                                            P, Q, nb, goal, free)
+                                            P, Q, nb, goal, free, movable)
     if p.shift_follow and p.shift_angle > 0 and p.capture:
         follow_shifts(P, Q, heard, nb, sensed_targets, state.shifting, grad, gnorm, capturing, shifting,
-                      moves, h_prev, state.spacing, n, p, goal, h_own)
+                      moves, h_prev, state.spacing, n, p, goal, h_own, movable)
     if goal is not None and state.shift_goal is not None:
         keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, moves,
                       lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n))
@@ -565,7 +566,8 @@ def relay_and_escape(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarra
     if p.vacancy_speed <= 0:
         return VacancyReports(state.vacancy_hop, state.vacancy_at, state.vacancy_stamp, None), np.zeros((n, 2))
     reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report, free)
-    stuck = (has_targets & ~positive) | (~has_targets if p.vacancy_guidance else False)
+    # no positive weight, or (vacancy_guidance) no target in view: (T & ~W) | ~T is ~(T & W)
+    stuck = ~(has_targets & positive) if p.vacancy_guidance else has_targets & ~positive
     escape = vacancy_escape(P, reports, stuck, state, heard, n, p)
     if p.earshot_speed > 0 and sensed.comm_range is not None:
         waiting = has_targets & ~positive & ~np.isfinite(reports.at_z.real)

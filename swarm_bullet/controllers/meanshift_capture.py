@@ -41,7 +41,8 @@ def cos_of_degrees(angle: float) -> float:
 def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np.ndarray, moves: Moves,
                       h_prev: np.ndarray, spacing: float, n: int, p: MeanShiftParams,
                       P: np.ndarray | None = None, Q: np.ndarray | None = None, nb: NeighbourPairs | None = None,
-                      goal: np.ndarray | None = None, free: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      goal: np.ndarray | None = None, free: np.ndarray | None = None,
+                      movable: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Capture (improved): a robot within the capture radius of a target that no nearer neighbour holds
     (a live pair) treats it as its own and goes straight onto it: no parking between two free targets,
     no flipping. Shift: a capturing robot with a blocked robot within reach (h_i < n) that sees a free
@@ -50,7 +51,8 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
     times q_k - p_i, capture_gains); returns ("capturing", "shifting") per robot.
     `capture_unique` (needs P, Q, nb): a robot captures only a target it is the nearest robot to
     (ties to the lower index). `goal`: if given, the target each capturing or shifting robot moves onto
-    is written into it. `free`: (w > 0) & (dist > delta_1) per live pair, if known."""
+    is written into it. `free`: (w > 0) & (dist > delta_1) per live pair, `movable`: (h_prev < n) & (gnorm > 0)
+    per robot, if known."""
     capturing = np.zeros(n, bool)
     shifting = np.zeros(n, bool)
     if not p.capture:
@@ -80,7 +82,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
         if goal is not None:
             goal[robots] = live.target[first]
     if p.shift_angle > 0 and p.variant == "improved":
-        shifter = capturing & (h_prev < n) & (gnorm > 0)                   # per robot
+        shifter = capturing & ((h_prev < n) & (gnorm > 0) if movable is None else movable)   # per robot
         cand = ((w > 0) & (td > p.delta_1) if free is None else free) & shifter[ri]
         cand &= cos >= cos_of_degrees(p.shift_angle)
         if np.count_nonzero(cand):
@@ -123,8 +125,8 @@ def capture_gains(nb: NeighbourPairs, n: int, p: MeanShiftParams, active: np.nda
 def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: NeighbourPairs, targets: SensedTargets,
                   shifting_before: np.ndarray, grad: np.ndarray, gnorm: np.ndarray, capturing: np.ndarray,
                   shifting: np.ndarray, moves: Moves, h_prev: np.ndarray, spacing: float,
-                  n: int, p: MeanShiftParams, goal: np.ndarray | None = None, h_own: np.ndarray | None = None
-                  ) -> None:
+                  n: int, p: MeanShiftParams, goal: np.ndarray | None = None, h_own: np.ndarray | None = None,
+                  movable: np.ndarray | None = None) -> None:
     """`shift_follow` (improved): a settled robot that would shift (capturing, a blocked robot within reach,
     h_i < n) also moves onto an adjacent target (within 1.5 l) that a neighbour j broadcast last cycle it is
     leaving ("shifting") and is still on (j's nearest target, within the capture radius, with j the robot
@@ -135,14 +137,14 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     cannot form a ring that circulates for good (seen in a maze). Updates `moves`, `capturing` and
     `shifting` in place; `shifting_before`: last cycle's "shifting" broadcasts; `nb`, `targets`: the sensed
     neighbour and target pairs; `h_prev`: the hop counts the neighbours broadcast, `h_own`: each robot's own last h_i
-    (own_memory; None: h_prev). The candidates start from the few shifting
-    neighbours (a leaver heard by several robots is looked up once per pair)."""
+    (own_memory; None: h_prev); `movable`: (h_own < n) & (gnorm > 0) per robot, if known. The candidates start
+    from the few shifting neighbours (a leaver heard by several robots is looked up once per pair)."""
     h_own = h_prev if h_own is None else h_own
     if not np.count_nonzero(shifting_before):
         return
     pairs = heard_value(shifting_before, heard.i, heard.j).nonzero()[0]    # j was leaving its target
     i, j = heard.i[pairs], heard.j[pairs]
-    would = capturing & ~shifting & (h_own < n) & (gnorm > 0)               # per robot: i would shift ...
+    would = capturing & ~shifting & ((h_own < n) & (gnorm > 0) if movable is None else movable)   # i would shift ...
     ready = (would[i] & (heard_value(h_prev, i, j) > h_own[i])).nonzero()[0]   # ... h rises along a chain: no ring
     if not len(ready):
         return
