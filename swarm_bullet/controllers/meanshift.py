@@ -523,8 +523,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, moves,
                       lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n))
     moves.apply(mean_shift, gain)                                           # at the capture gain
-    outside = ~has_targets
-    # (12)-(13); None: no robot outside, so v^a = 0 for all
+    outside = ~has_targets                                                  # (12)-(13); None: v^a = 0 for all
     guidance = guidance_velocity(P, Q, outside, state.target_tree, p) if np.count_nonzero(outside) else None
 
     reports, escape = relay_and_escape(P, Q, live, w, free, state, heard, nb, sensed, has_targets, positive,
@@ -539,8 +538,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     # collision avoidance (16) over j in N_i with d_ij <= r_avoid (never i itself), then the bound
     avoidance = avoidance_velocity(P, nb.i, nb.j, nb.dist, p.r_avoid, p.kappa_c, avoided_pairs(nb, capturing, active, p, failed),
                                    nb.offset)
-    # eq. (11); with v^a = 0 for all, 0 + v^p would only turn a -0 into 0, as adding the avoidance does
-    # anyway (a sum from np.bincount is never -0)
+    # eq. (11) (v^a = 0 for all: 0 + v^p only turns a -0 into 0, as adding the avoidance, never -0, does)
     v = (mean_shift if guidance is None else guidance + mean_shift) + avoidance + escape
     v = bound_velocity(v, P, nb.i, nb.j, nb.dist, sensed.dt, p.r_body, p.v_max, rule=p.speed_bound,
                        margin=p.bound_margin, clearance=p.body_clearance, offsets=nb.offset,
