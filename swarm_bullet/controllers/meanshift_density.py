@@ -70,7 +70,7 @@ def local_density(P: np.ndarray, ri: np.ndarray, tk: np.ndarray, td: np.ndarray,
     index = np.arange(e_count)
     order, key_s = group_order(tk, td, p.r_s, groups, keys=p.density_rule == "closer", index=index)
     ri_s, td_s = ri[order], td[order]
-    group_start = (group_size.cumsum() - group_size)[tk[order]]            # first entry of each one's group
+    group_start = (group_size.cumsum() - group_size).repeat(group_size)    # first entry of each one's group
     firsts = group_start == index
     if p.density_rule == "closer":
         # strictly nearer robots only: those before the first entry at the same distance (a tie: neither counts)
