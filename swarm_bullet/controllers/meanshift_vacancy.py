@@ -37,11 +37,12 @@ def relay_keys(ci: np.ndarray, cj: np.ndarray, n: int, hop: np.ndarray, stamp: n
     """`freshest_relay`'s winner per robot as its key hop (n + 1) + index ((n + 1)^2: no candidate; the own
     report's index is i, a neighbour's j), and the freshest stamp per robot (None without `stamp`).
     Two group extrema instead of a sort: the key orders by (hop, index) exactly, and names the winner."""
-    key = hop[cj] * (n + 1) + cj
+    robot_key = hop * (n + 1) + np.arange(n)                               # robot j's report as a candidate
+    key = robot_key[cj]
     none = (n + 1) ** 2                                                     # above every key: hop <= n, j < n
     freshest = best = None
-    if own is not None:
-        best = own[0] * (n + 1) + np.arange(n)                              # the own report ranks as i
+    if own is not None:                                                     # the own report ranks as i (without
+        best = robot_key if own[0] is hop else own[0] * (n + 1) + np.arange(n)   # faults, it is the broadcast)
         if own_seen is not None:
             np.putmask(best, own_seen, none)
     if stamp is not None:
