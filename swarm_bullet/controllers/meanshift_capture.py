@@ -156,7 +156,7 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
         still = pair >= 0
         if not np.count_nonzero(still):
             return
-        d_on, k_on = targets.dist[pair], targets.target[pair]               # (pair -1: never read below)
+        d_on, k_on = None, targets.target[pair]                             # (pair -1: never read below)
         if targets.holder is not None:
             mark = targets.holder[pair]
     else:
@@ -169,10 +169,11 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     else:
         doubt = still
     on = doubt.nonzero()[0]
-    if len(on):
-        still[on] = nearest_holder(nb, P, Q, j[on], k_on[on], d_on[on], n)   # ... if it is its nearest robot
+    if len(on):                                                             # ... if it is its nearest robot
+        d = targets.dist[pair[on]] if d_on is None else d_on[on]
+        still[on] = nearest_holder(nb, P, Q, j[on], k_on[on], d, n)
     keep = still.nonzero()[0]
-    i, j, k = i[keep], j[keep], k_on[keep]
+    i, k = i[keep], k_on[keep]
     o = as_complex(Q)[k] - as_complex(P)[i]                                 # q_k - p_i
     d = np.hypot(o.real, o.imag)
     g = as_complex(grad)[i]
