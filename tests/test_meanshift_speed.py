@@ -146,3 +146,16 @@ def test_yield_to_capturers_changes_only_the_escaping_rows_as_over_every_robot()
         new_speed = np.hypot(out[:, 0], out[:, 1])
         want = out * np.where(new_speed > speed, speed / np.maximum(new_speed, 1e-12), 1.0)[:, None]
         assert np.array_equal(_bits(got), _bits(want))
+
+
+def test_nearest_in_tree_answers_as_the_tree_query_ties_included():
+    """The guidance (13) query by brute force for a few points: the same index as cKDTree.query, also for
+    points exactly between lattice targets (there the tree is asked)."""
+    rng = np.random.default_rng(9)
+    for k in range(200):
+        Q = np.unique(np.round(rng.uniform(0, 12, (80, 2))), axis=0) if k % 2 else rng.uniform(0, 12, (80, 2))
+        tree = cKDTree(Q)
+        X = rng.uniform(-4, 16, (int(rng.integers(1, 8)), 2))
+        if k % 2:
+            X = np.round(X * 2) / 2                                         # on half-lattice points: many ties
+        assert np.array_equal(ms.nearest_in_tree(tree, X), tree.query(X)[1])

@@ -465,11 +465,28 @@ def guidance_velocity(P: np.ndarray, Q: np.ndarray, outside: np.ndarray, target_
     if np.count_nonzero(outside):                                           # (count_nonzero: a cheaper any())
         outside = outside.nonzero()[0]
         P_out = P[outside]
-        _, nearest = target_tree.query(P_out)
-        to_target = Q[nearest] - P_out
+        to_target = Q[nearest_in_tree(target_tree, P_out)] - P_out
         rows = p.kappa_a * to_target / np.maximum(np.hypot(to_target[:, 0], to_target[:, 1]), 1e-12)[:, None]
         as_complex(guidance)[outside] = rows.view(complex).ravel()         # (a 1-d write: cheaper)
     return guidance
+
+
+def nearest_in_tree(tree: Any, X: np.ndarray) -> np.ndarray:
+    """tree.query(X)[1], the index of each point's nearest tree point. For a few points, by brute force over
+    the tree's points: the tree's answer wherever the nearest is nearer than the second by more than a
+    relative 1e-9 of the squared distance (far beyond the rounding of either); the tree is asked only about
+    the other points (near-ties, which its own order decides)."""
+    data = tree.data
+    if len(data) < 2 or len(X) * len(data) > 4096:
+        return tree.query(X)[1]
+    to = as_complex(data)[None, :] - as_complex(X)[:, None]
+    d2 = to.real * to.real + to.imag * to.imag
+    nearest = d2.argmin(axis=1)
+    near = d2 <= np.minimum.reduce(d2, axis=1)[:, None] * (1.0 + 1e-9)        # nan: no point is near
+    tie = (np.add.reduce(near, axis=1) != 1).nonzero()[0]
+    if len(tie):
+        nearest[tie] = tree.query(X[tie])[1]
+    return nearest
 
 
 def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
