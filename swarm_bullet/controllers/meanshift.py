@@ -62,6 +62,7 @@ from .meanshift_tables import Moves, NeighbourPairs, SensedTargets
 from .target_flow import (
     brisk_mean_shift,
     escape_along_relay,
+    explore_unseen,
     gains_past_settled,
     hull_depths,
     nearest_shift_targets,
@@ -69,6 +70,7 @@ from .target_flow import (
     wait_for_far_vacancies,
     wait_while_closing,
     prefer_deep,
+    remember_taken,
     spread_claims,
     step_into_shifts,
     wait_for_shifts,
@@ -223,8 +225,10 @@ class MeanShiftParams:
                             "this many relays old, else waits for the shifts to bring the vacancy; 0 = always flies")
     escape_relay_hops: int = rule(0, lo=0, help="> 0: a robot whose vacancy report is more than this many relays "
                                   "old heads along the relay chain instead of straight at the vacancy; 0 = off")
-    escape_waits_closing: bool = rule(False, help="a blocked robot whose vacancy report is fewer relays away than "
-                                      "last cycle's waits for it instead of flying to it")
+    escape_waits_closing: int = rule(0, lo=0, help="> 0: a blocked robot whose vacancy report is at least this many "
+                                     "relays away and fewer than last cycle's waits for it instead of flying to it")
+    explore_memory: float = rule(0.0, lo=0.0, help="s; > 0: a stuck robot with no vacancy report heads for the "
+                                 "nearest target it has not seen taken in this long; 0 = off (it waits)")
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
 
@@ -282,7 +286,7 @@ class MeanShiftParams:
                        vacancy_claims=False, deep_first=0.0, shift_reach=0, shift_wait=0.0,
                        gain_past_settled=False, shift_nearest="off", mean_shift_floor=0.0,
                        shift_step_in=0.0, escape_hops=0, escape_relay_hops=0,
-                       escape_waits_closing=False)
+                       escape_waits_closing=0, explore_memory=0.0)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -316,6 +320,8 @@ class MeanShiftState:
     own_vacancy_hop: np.ndarray | None = None    # the robot's own last vacancy report (own_memory), likewise:
     own_vacancy_at: np.ndarray | None = None     # as vacancy_hop, vacancy_at, vacancy_stamp
     own_vacancy_stamp: np.ndarray | None = None
+    seen_taken: np.ndarray | None = None    # (n, m) when each robot last saw each target taken (explore_memory;
+    #                                         its own memory, not a broadcast; -inf: never)
     target_depth: np.ndarray | None = None  # (m,) each law target's depth inside the targets' hull (deep_first;
     #                                         static, from Q, not a broadcast)
 
@@ -343,6 +349,7 @@ def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Ge
         hop_stamp=np.full(n, -np.inf) if params.resolved().hop_age else None,
         spacing=spacing,
         target_depth=hull_depths(tree.data) if params.resolved().deep_first > 0 else None,
+        seen_taken=np.full((n, len(tree.data)), -np.inf) if params.resolved().explore_memory > 0 else None,
     )
 
 
@@ -560,6 +567,9 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                                              has_targets, n, p)             # (7)-(10), (15)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
+    seen_taken = None
+    if p.explore_memory > 0 and state.seen_taken is not None:              # own memory of taken targets
+        seen_taken = remember_taken(state.seen_taken, ri, tk, live, free, float(sensed.t))
     gain = capture_gains(nb, n, p, active if failed else None)
     if p.gain_past_settled and p.capture_gain > 0:                        # settled neighbours do not crowd
         gain = gains_past_settled(nb, n, p.capture_gain, p.kappa_rho, p.r_avoid, state.capturing,
@@ -589,6 +599,10 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 
     reports, escape = relay_and_escape(P, Q, live, w, free, state, heard, nb, sensed, has_targets, positive,
                                        own_report, n, p, sensed_targets)
+    if seen_taken is not None:                                              # no report: explore (target_flow)
+        stuck = (has_targets & ~positive) | ~has_targets
+        escape = explore_unseen(escape, stuck, np.isfinite(reports.at_z.real), P, Q, seen_taken, float(sensed.t),
+                                p.explore_memory, p.vacancy_speed)
     escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
     if np.count_nonzero(escaping):
         if p.escape_yields:
@@ -607,6 +621,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     return v, MeanShiftState(hop_count=h_new, vacancy_hop=reports.hop, vacancy_at=reports.at,
                              vacancy_stamp=reports.stamp, escaping=escaping, capturing=capturing, shifting=shifting,
                              target_tree=state.target_tree, spacing=state.spacing, target_depth=state.target_depth,
+                             seen_taken=seen_taken,
                              shift_goal=None if goal is None else np.where(shifting, goal, -1),
                              hop_stamp=np.full(n, float(sensed.t)) if p.hop_age else None,
                              **(own_memory_of(h_new, reports) if p.own_memory else {}))
@@ -632,9 +647,10 @@ def relay_and_escape(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarra
     if p.escape_relay_hops > 0:
         escape = escape_along_relay(escape, P, reports, heard, state.vacancy_hop, state.vacancy_at,
                                     p.escape_relay_hops, p.vacancy_speed)
-    if p.escape_waits_closing:
+    if p.escape_waits_closing > 0:
         before = state.vacancy_hop if own_report is None else own_report.hop
-        escape = wait_while_closing(escape, has_targets & ~positive, reports.hop, before)
+        escape = wait_while_closing(escape, has_targets & ~positive & (reports.hop >= p.escape_waits_closing),
+                                    reports.hop, before)
     if p.escape_hops > 0:
         escape = wait_for_far_vacancies(escape, has_targets & ~positive, reports.hop, p.escape_hops)
     if p.shift_step_in > 0 and sensed_targets is not None:

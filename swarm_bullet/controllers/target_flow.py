@@ -297,3 +297,38 @@ def wait_while_closing(escape: np.ndarray, blocked: np.ndarray, hop_now: np.ndar
     out = escape.copy()
     out[wait] = 0.0
     return out
+
+
+def remember_taken(seen_taken: np.ndarray, sensed_robot: np.ndarray, sensed_target: np.ndarray, live: Any,
+                   free: np.ndarray, t_now: float) -> np.ndarray:
+    """`explore_memory`: each robot's own memory of when it last saw each target taken, (n, m), -inf for never:
+    every target in its view this cycle (`sensed_robot`, `sensed_target`: Q_i) that is not free in its view
+    (`free`, per live pair) is stamped now, every free one is cleared."""
+    mem = seen_taken.copy()
+    mem[sensed_robot, sensed_target] = t_now
+    f = free.nonzero()[0]
+    mem[live.robot[f], live.target[f]] = -np.inf
+    return mem
+
+
+def explore_unseen(escape: np.ndarray, stuck: np.ndarray, has_report: np.ndarray, P: np.ndarray, Q: np.ndarray,
+                   seen_taken: np.ndarray, t_now: float, memory: float, speed: float) -> np.ndarray:
+    """`explore_memory`: a stuck robot (no positive weight, or no target in view) that holds no vacancy report
+    heads at `speed` for the nearest target of Q (known to every robot) that it has not seen taken in the last
+    `memory` s, instead of waiting for a report: in a maze a report needs one cycle per relay along the
+    corridors, and a vacancy 200 relays away reaches a robot 20 s after it was seen. With none, it waits."""
+    robots = (stuck & ~has_report).nonzero()[0]
+    if not len(robots):
+        return escape
+    recent = seen_taken[robots] >= t_now - memory                          # (few, m)
+    d2 = ((Q[None, :, :] - P[robots][:, None, :]) ** 2).sum(axis=2)
+    d2[recent] = np.inf
+    k = d2.argmin(axis=1)
+    ok = np.isfinite(d2[np.arange(len(robots)), k]).nonzero()[0]
+    if not len(ok):
+        return escape
+    robots, k = robots[ok], k[ok]
+    to = Q[k] - P[robots]
+    out = escape.copy()
+    out[robots] = speed * to / np.maximum(np.hypot(to[:, 0], to[:, 1]), 1e-12)[:, None]
+    return out
