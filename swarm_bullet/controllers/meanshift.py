@@ -59,22 +59,7 @@ from .meanshift_radio import approach_unheard
 from .meanshift_spares import law_targets
 from .meanshift_capture import capture_and_shift, capture_gains, follow_shifts, nearest_holder
 from .meanshift_tables import Moves, NeighbourPairs, SensedTargets
-from .target_flow import (
-    brisk_mean_shift,
-    escape_along_relay,
-    explore_unseen,
-    gains_past_settled,
-    hull_depths,
-    nearest_shift_targets,
-    unsettled_ahead,
-    wait_for_far_vacancies,
-    wait_while_closing,
-    prefer_deep,
-    remember_taken,
-    spread_claims,
-    step_into_shifts,
-    wait_for_shifts,
-)
+from .target_flow import flow_escape, remember_taken, spread_claims
 from .meanshift_vacancy import (
     VacancyReports,
     vacancy_escape,
@@ -201,34 +186,14 @@ class MeanShiftParams:
     # robots pressing on one another at the bound from either side otherwise all stop for good: seen with
     # TurtleBot3 Waffle Pis (r_body 0.2377 m at spacing 0.6 m), two robots pushing toward a free target behind
     # a third that captures its own (docs/robots.md, "Large robots")
-    vacancy_claims: bool = rule(False, help="a robot whose vacancy report names a target a heard neighbour nearer "
-                                "it is escaping toward takes another neighbour's report instead")
-    # target_flow.spread_claims: the freshest report is the nearest vacancy, so a crowd of stuck robots all flies
-    # to one free target; this spreads them over the vacancies their neighbours report
-    deep_first: float = rule(0.0, lo=0.0, help="m; > 0: a robot that is not settled drops the free targets in view "
-                             "more than this much shallower (inside the targets' convex hull) than the deepest one")
-    # target_flow.prefer_deep: arriving robots take the first targets they meet, the shallow ones, and the deep
-    # ones must then be reached past them; 0 = off
-    shift_reach: int = rule(0, lo=0, help="> 0: a settled robot shifts only with a blocked robot at most this many "
-                            "hops away (h_i <= shift_reach); 0 = any blocked robot it is connected to (h_i < n)")
-    shift_wait: float = rule(0.0, lo=0.0, help="m; > 0: a blocked robot that heard a neighbour this near shifting "
-                             "last cycle waits for the vacancy the shift brings instead of flying to its report")
-    gain_past_settled: bool = rule(False, help="a neighbour that was capturing last cycle does not count as "
-                                   "crowding for capture_gain")
-    shift_nearest: str = rule("off", choices=("off", "any", "unsettled"), help="a settled robot shifts only onto a "
-                              "free target no robot is nearer to (any), or no robot that is not settled (unsettled)")
-    mean_shift_floor: float = rule(0.0, lo=0.0, help="m/s; > 0: a robot moving by the mean shift (14) moves at "
-                                   "least this fast toward the weighted mean")
-    shift_step_in: float = rule(0.0, lo=0.0, help="x spacing; > 0: a blocked robot heads for the target a heard "
-                                "neighbour is leaving by a shift, if within this many spacings, instead of its report")
-    escape_hops: int = rule(0, lo=0, help="> 0: a blocked robot flies to its vacancy report only if it is at most "
-                            "this many relays old, else waits for the shifts to bring the vacancy; 0 = always flies")
-    escape_relay_hops: int = rule(0, lo=0, help="> 0: a robot whose vacancy report is more than this many relays "
-                                  "old heads along the relay chain instead of straight at the vacancy; 0 = off")
+    vacancy_claims: bool = rule(False, help="a robot whose vacancy report names a target that a heard neighbour "
+                                "nearer it is escaping toward takes another neighbour's report instead")
     escape_waits_closing: int = rule(0, lo=0, help="> 0: a blocked robot whose vacancy report is at least this many "
                                      "relays away and fewer than last cycle's waits for it instead of flying to it")
     explore_memory: float = rule(0.0, lo=0.0, help="s; > 0: a stuck robot with no vacancy report heads for the "
                                  "nearest target it has not seen taken in this long; 0 = off (it waits)")
+    # target_flow.py: three target-flow prototypes, off (measured in docs/controller.md, "Target flow: prototypes
+    # that did not win"); explore_memory keeps an (n, m) memory per swarm
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
 
@@ -283,10 +248,7 @@ class MeanShiftParams:
                        shift_follow=False, capture_gain=0.0, capture_unique=False,
                        shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False,
                        slide_below=0.0, own_memory=False, hop_age=False, spare_targets=0.0,
-                       vacancy_claims=False, deep_first=0.0, shift_reach=0, shift_wait=0.0,
-                       gain_past_settled=False, shift_nearest="off", mean_shift_floor=0.0,
-                       shift_step_in=0.0, escape_hops=0, escape_relay_hops=0,
-                       escape_waits_closing=0, explore_memory=0.0)
+                       vacancy_claims=False, escape_waits_closing=0, explore_memory=0.0)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -320,10 +282,8 @@ class MeanShiftState:
     own_vacancy_hop: np.ndarray | None = None    # the robot's own last vacancy report (own_memory), likewise:
     own_vacancy_at: np.ndarray | None = None     # as vacancy_hop, vacancy_at, vacancy_stamp
     own_vacancy_stamp: np.ndarray | None = None
-    seen_taken: np.ndarray | None = None    # (n, m) when each robot last saw each target taken (explore_memory;
-    #                                         its own memory, not a broadcast; -inf: never)
-    target_depth: np.ndarray | None = None  # (m,) each law target's depth inside the targets' hull (deep_first;
-    #                                         static, from Q, not a broadcast)
+    seen_taken: np.ndarray | None = None  # (n, m) when each robot last saw each target taken (explore_memory;
+    #                                       its own memory, not a broadcast; -inf: never; None: off)
 
 
 def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Generator) -> MeanShiftState:
@@ -348,7 +308,6 @@ def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Ge
         **(own_memory_init(n) if params.resolved().own_memory else {}),
         hop_stamp=np.full(n, -np.inf) if params.resolved().hop_age else None,
         spacing=spacing,
-        target_depth=hull_depths(tree.data) if params.resolved().deep_first > 0 else None,
         seen_taken=np.full((n, len(tree.data)), -np.inf) if params.resolved().explore_memory > 0 else None,
     )
 
@@ -561,48 +520,27 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     live = live_pairs(P, Q, ri, tk, td, density, n, p, holder)
     if failed:                                                              # a failed body's target is taken
         live = drop_covered_targets(live, P, Q, active, p.r_s, 2 * p.r_body + p.body_clearance)
-    if p.deep_first > 0 and state.target_depth is not None:                # arrivals go deep (target_flow)
-        live = prefer_deep(live, state.target_depth, ~(state.capturing | state.shifting), p.deep_first)
     h_new, w, grad, gnorm, cos = roles_and_weights(P, heard, h_own, h_prev_j, h_min, h_common, live, blocked,
                                              has_targets, n, p)             # (7)-(10), (15)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
-    seen_taken = None
-    if p.explore_memory > 0 and state.seen_taken is not None:              # own memory of taken targets
-        seen_taken = remember_taken(state.seen_taken, ri, tk, live, free, float(sensed.t))
+    seen = None if state.seen_taken is None else remember_taken(state.seen_taken, ri, tk, live, free, float(sensed.t))
     gain = capture_gains(nb, n, p, active if failed else None)
-    if p.gain_past_settled and p.capture_gain > 0:                        # settled neighbours do not crowd
-        gain = gains_past_settled(nb, n, p.capture_gain, p.kappa_rho, p.r_avoid, state.capturing,
-                                  active if failed else None)
     goal = filled(n, -1, np.int64) if p.shift_commit else None
     moves = Moves(n)                                                        # straight onto a target
-    h_shift = h_own if p.shift_reach <= 0 else np.where(h_own <= p.shift_reach, h_own, n)   # shift_reach
-    free_shift = free
-    if p.shift_nearest != "off" and p.shift_angle > 0:                      # shift only onto one's own vacancies
-        cand = ((h_shift < n) & (gnorm > 0))[live.robot] & (cos >= np.cos(np.radians(p.shift_angle)))
-        if p.shift_nearest == "any":
-            free_shift = nearest_shift_targets(live, free, cand, lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n))
-        else:
-            free_shift = unsettled_ahead(live, free, cand, nb, P, Q, state.capturing | state.shifting, n)
-    capturing, shifting = capture_and_shift(live, w, gnorm, cos, moves, h_shift, state.spacing, n, p,
-                                            P, Q, nb, goal, free_shift)
+    capturing, shifting = capture_and_shift(live, w, gnorm, cos, moves, h_own, state.spacing, n, p,
+                                            P, Q, nb, goal, free)
     if p.shift_follow and p.shift_angle > 0 and p.capture:
         follow_shifts(P, Q, heard, nb, sensed_targets, state.shifting, grad, gnorm, capturing, shifting,
                       moves, h_prev, state.spacing, n, p, goal, h_own)
     if goal is not None and state.shift_goal is not None:
         keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, moves,
                       lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n))
-    if p.mean_shift_floor > 0:                                              # no exponential approach
-        mean_shift = brisk_mean_shift(mean_shift, positive & ~moves.moved, p.mean_shift_floor)
     moves.apply(mean_shift, gain)                                           # at the capture gain
     guidance = guidance_velocity(P, Q, ~has_targets, state.target_tree, p)  # (12)-(13)
 
     reports, escape = relay_and_escape(P, Q, live, w, free, state, heard, nb, sensed, has_targets, positive,
-                                       own_report, n, p, sensed_targets)
-    if seen_taken is not None:                                              # no report: explore (target_flow)
-        stuck = (has_targets & ~positive) | ~has_targets
-        escape = explore_unseen(escape, stuck, np.isfinite(reports.at_z.real), P, Q, seen_taken, float(sensed.t),
-                                p.explore_memory, p.vacancy_speed)
+                                       own_report, n, p, seen)
     escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
     if np.count_nonzero(escaping):
         if p.escape_yields:
@@ -620,8 +558,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         v[~active] = 0.0                                                    # failed robots do not move
     return v, MeanShiftState(hop_count=h_new, vacancy_hop=reports.hop, vacancy_at=reports.at,
                              vacancy_stamp=reports.stamp, escaping=escaping, capturing=capturing, shifting=shifting,
-                             target_tree=state.target_tree, spacing=state.spacing, target_depth=state.target_depth,
-                             seen_taken=seen_taken,
+                             target_tree=state.target_tree, spacing=state.spacing, seen_taken=seen,
                              shift_goal=None if goal is None else np.where(shifting, goal, -1),
                              hop_stamp=np.full(n, float(sensed.t)) if p.hop_age else None,
                              **(own_memory_of(h_new, reports) if p.own_memory else {}))
@@ -630,11 +567,13 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 def relay_and_escape(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, free: np.ndarray,
                      state: MeanShiftState, heard: NeighbourPairs, nb: NeighbourPairs, sensed: Sensed,
                      has_targets: np.ndarray, positive: np.ndarray, own_report: VacancyReports | None, n: int,
-                     p: MeanShiftParams, sensed_targets: SensedTargets | None = None) -> tuple[VacancyReports, np.ndarray]:
+                     p: MeanShiftParams, seen_taken: np.ndarray | None = None) -> tuple[VacancyReports, np.ndarray]:
     """This cycle's vacancy reports and the escape velocity (meanshift_vacancy; with vacancy_speed 0, the
     reports as broadcast and no escape): a stuck robot (no positive weight, or with vacancy_guidance no
     target in view) heads for the vacancy its report names, and (earshot_speed, a radio shorter than r_s)
-    a waiting robot moves toward its nearest target while it cannot hear that target's holder."""
+    a waiting robot moves toward its nearest target while it cannot hear that target's holder. The
+    target-flow prototypes (target_flow.py) act here when on: `vacancy_claims` on the reports,
+    `escape_waits_closing` and `explore_memory` (with `seen_taken`, this cycle's memory) on the escape."""
     if p.vacancy_speed <= 0:
         return VacancyReports(state.vacancy_hop, state.vacancy_at, state.vacancy_stamp, None), np.zeros((n, 2))
     reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report, free)
@@ -642,21 +581,10 @@ def relay_and_escape(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarra
         reports = spread_claims(reports, P, heard, state, float(sensed.t), n, p.vacancy_ttl, p.r_s - p.target_margin)
     stuck = (has_targets & ~positive) | (~has_targets if p.vacancy_guidance else False)
     escape = vacancy_escape(P, reports, stuck, state, heard, n, p)
-    if p.shift_wait > 0:
-        escape = wait_for_shifts(escape, has_targets & ~positive, heard, state.shifting, p.shift_wait)
-    if p.escape_relay_hops > 0:
-        escape = escape_along_relay(escape, P, reports, heard, state.vacancy_hop, state.vacancy_at,
-                                    p.escape_relay_hops, p.vacancy_speed)
-    if p.escape_waits_closing > 0:
-        before = state.vacancy_hop if own_report is None else own_report.hop
-        escape = wait_while_closing(escape, has_targets & ~positive & (reports.hop >= p.escape_waits_closing),
-                                    reports.hop, before)
-    if p.escape_hops > 0:
-        escape = wait_for_far_vacancies(escape, has_targets & ~positive, reports.hop, p.escape_hops)
-    if p.shift_step_in > 0 and sensed_targets is not None:
-        radius = p.capture_fraction * state.spacing if p.capture_fraction > 0 else p.delta_1
-        escape = step_into_shifts(escape, has_targets & ~positive, P, Q, heard, sensed_targets, state.shifting,
-                                  radius, p.shift_step_in * state.spacing, p.vacancy_speed)
+    if p.escape_waits_closing > 0 or seen_taken is not None:
+        escape = flow_escape(escape, reports, state.vacancy_hop if own_report is None else own_report.hop,
+                             has_targets & ~positive, (has_targets & ~positive) | ~has_targets, P, Q, seen_taken,
+                             float(sensed.t), p)
     if p.earshot_speed > 0 and sensed.comm_range is not None:
         waiting = has_targets & ~positive & ~np.isfinite(reports.at_z.real)
         escape += approach_unheard(P, Q, waiting, nb, sensed.comm_range, state.target_tree, p.earshot_speed)

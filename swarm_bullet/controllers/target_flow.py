@@ -1,27 +1,52 @@
-"""Spreading stuck robots over the vacancies (`MeanShiftParams.vacancy_claims`, improved variant).
+"""Target-flow prototypes of the mean-shift law's improved variant: three ways to send stuck robots to
+vacancies faster, each its own `MeanShiftParams` field, all off by default (measured in docs/controller.md,
+"Target flow: prototypes that did not win").
 
-The vacancy relay (meanshift_vacancy) hands every robot the freshest report it hears, which is the
-vacancy fewest hops away: every stuck robot of a crowd then flies to the same free target, one of them
-takes it and the others must find another. Here a robot treats a vacancy as *claimed* when it heard,
-last cycle, a neighbour that was escaping toward that vacancy (its "escaping" flag and its report) and
-is nearer to it than itself. A robot whose report names a vacancy claimed ahead of it takes instead the
-freshest report of a heard neighbour that names another vacancy, one it does not see claimed, one not
-inside its own range (it would see that one itself) and one younger than the TTL; with none, it keeps its
-report. It then broadcasts the report it took, so the robots behind it are routed to the other vacancy too.
+- `vacancy_claims` (`spread_claims`): the vacancy relay (meanshift_vacancy) hands every robot the freshest
+  report it hears, the vacancy fewest relays away, so a crowd of stuck robots flies to one free target. A
+  robot treats a vacancy as claimed when it heard, last cycle, a neighbour escaping toward it (its
+  "escaping" flag and its report) that is nearer to it; a robot whose report names a vacancy claimed ahead
+  of it takes instead the freshest report a heard neighbour broadcast for another vacancy, and broadcasts
+  that, so the robots behind it are routed there too.
+- `escape_waits_closing` (`wait_while_closing`): a blocked robot whose report comes nearer by a relay each
+  cycle (a shift chain is bringing the vacancy down its hop gradient (8)) stays where it is instead of
+  flying to where the vacancy was when it was seen.
+- `explore_memory` (`remember_taken`, `explore_unseen`): a stuck robot with no report heads for the nearest
+  target of Q it has not seen taken lately, from its own memory of what it sensed, instead of waiting for a
+  report that needs one cycle per relay.
 
-Only what the robot hears is used: its neighbours' broadcasts of the previous cycle ("escaping", the
-vacancy reports), read over the heard pairs, and the positions it senses.
+Only what the paper's robots have is used: the neighbours' broadcasts of the previous cycle read over the
+heard pairs, the positions and targets sensed within r_s, the target set Q every robot is given, and the
+robot's own memory (not a broadcast).
 """
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .meanshift_tables import NeighbourPairs, first_where, nearest_target, neighbours_to_targets, run_firsts
+from .meanshift_tables import NeighbourPairs, run_firsts
 from .meanshift_vacancy import VacancyReports
 from .safety import as_complex
+
+if TYPE_CHECKING:
+    from .meanshift import MeanShiftParams
+
+
+def flow_escape(escape: np.ndarray, reports: VacancyReports, hop_before: np.ndarray, blocked: np.ndarray,
+                stuck: np.ndarray, P: np.ndarray, Q: np.ndarray, seen_taken: np.ndarray | None, t_now: float,
+                p: MeanShiftParams) -> np.ndarray:
+    """The escape velocity with `escape_waits_closing` and `explore_memory` applied (each only when on):
+    `hop_before`, the robot's own report's relay count of the last cycle; `blocked`, targets in view and every
+    weight 0; `stuck`, the robots the escape is for; `seen_taken`, this cycle's memory (remember_taken)."""
+    if p.escape_waits_closing > 0:
+        escape = wait_while_closing(escape, blocked & (reports.hop >= p.escape_waits_closing), reports.hop,
+                                    hop_before)
+    if p.explore_memory > 0 and seen_taken is not None:
+        escape = explore_unseen(escape, stuck, np.isfinite(reports.at_z.real), P, Q, seen_taken, t_now,
+                                p.explore_memory, p.vacancy_speed)
+    return escape
 
 
 def claimed_ahead(P: np.ndarray, heard: NeighbourPairs, escaping_before: np.ndarray, target_before: np.ndarray,
@@ -84,206 +109,6 @@ def spread_claims(reports: VacancyReports, P: np.ndarray, heard: NeighbourPairs,
     stamp[robot] = state.vacancy_stamp[src]
     at_z[robot] = as_complex(state.vacancy_at)[src]
     return VacancyReports(hop, at_z.view(float).reshape(n, 2), stamp, at_z)
-
-
-def hull_depths(Q: np.ndarray) -> np.ndarray:
-    """Each target's distance (m) inside the convex hull of the target set: how deep an arriving robot, which
-    comes from outside, must go to reach it. Every robot knows Q (Algorithm 1's input), so every robot
-    computes the same static depths. Fewer than three targets, or all on a line: every depth 0."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    Q = np.asarray(Q, dtype=float)
-    if len(Q) < 3:
-        return np.zeros(len(Q))
-    try:
-        hull = ConvexHull(Q)
-    except QhullError:
-        return np.zeros(len(Q))
-    # each facet: unit normal a, offset b with a . x + b <= 0 inside; the depth is the nearest facet's distance
-    inside = -(Q @ hull.equations[:, :2].T + hull.equations[:, 2])
-    return np.maximum(inside.min(axis=1), 0.0)
-
-
-def prefer_deep(live: Any, depth: np.ndarray, movable: np.ndarray, slack: float) -> Any:
-    """`deep_first`: for each `movable` robot, its live pairs (meanshift_density.LivePairs) without the targets
-    more than `slack` m shallower (`depth`, per target) than the deepest target among them, so a robot that
-    arrives takes a target deep in the shape and leaves the shallow ones, which it would pass on the way, to
-    the robots behind it. The pairs of the other robots are kept."""
-    ri = live.robot
-    if not len(ri) or not np.count_nonzero(movable):
-        return live
-    d = depth[live.target]
-    deepest = np.full(len(movable), -np.inf)
-    np.maximum.at(deepest, ri, d)
-    keep = (~movable[ri] | (d >= deepest[ri] - slack)).nonzero()[0]
-    if len(keep) == len(ri):
-        return live
-    return type(live)(*(None if a is None else a[keep] for a in live))
-
-
-def wait_for_shifts(escape: np.ndarray, blocked: np.ndarray, heard: NeighbourPairs, shifting_before: np.ndarray,
-                    within: float) -> np.ndarray:
-    """`shift_wait`: a blocked robot (targets in view, every weight 0) that heard a neighbour within `within` m
-    shifting last cycle (a shift chain is bringing a vacancy to it) does not fly off toward its vacancy report
-    this cycle (its escape velocity is set to 0): the target the shift frees is next to it."""
-    pairs = (shifting_before[heard.j] & (heard.dist <= within)).nonzero()[0]
-    if not len(pairs):
-        return escape
-    near = np.zeros(len(escape), bool)
-    near[heard.i[pairs]] = True
-    wait = (near & blocked).nonzero()[0]
-    if len(wait):
-        escape = escape.copy()
-        escape[wait] = 0.0
-    return escape
-
-
-def gains_past_settled(nb: NeighbourPairs, n: int, capture_gain: float, kappa_rho: float, r_avoid: float,
-                       capturing_before: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
-    """`gain_past_settled`: the gain of the capture and shift moves (meanshift_capture.capture_gains) with only
-    the neighbours within r_avoid that were not capturing last cycle (their broadcast) counting as crowding: a
-    settled neighbour holds its own target, at least one target spacing from the one the robot goes to, so the
-    two cannot end pressed on each other. A robot squeezing in between settled robots so keeps the high gain
-    instead of the exponential approach at kappa_rho. `active`: failed neighbours do not count either."""
-    close = (nb.dist < r_avoid) & ~capturing_before[nb.j]
-    if active is not None:
-        close &= active[nb.j]
-    crowded = np.zeros(n, bool)
-    crowded[nb.i[close]] = True
-    return np.where(crowded, kappa_rho, capture_gain)
-
-
-def unsettled_ahead(live: Any, free: np.ndarray, cand: np.ndarray, nb: NeighbourPairs, P: np.ndarray, Q: np.ndarray,
-                    settled_before: np.ndarray, n: int) -> np.ndarray:
-    """`shift_nearest` = "unsettled": the free-target mask without each robot's first candidate pair (i, k) of
-    `cand` (the one its shift would take) when a neighbour that was not settled last cycle (neither capturing
-    nor shifting, as it broadcast) is nearer q_k than i: that robot is coming for the vacancy itself."""
-    first = first_where(live.robot, free & cand)
-    if not len(first):
-        return free
-    robots, targets = live.robot[first], live.target[first]
-    _, c, j, d_j = neighbours_to_targets(nb, P, Q, robots, targets, n)
-    beaten = (d_j < live.dist[first][c]) & ~settled_before[j]
-    lost = np.bincount(c, weights=beaten, minlength=len(first)) > 0
-    out = free.copy()
-    out[first[lost]] = False
-    return out
-
-
-def nearest_shift_targets(live: Any, free: np.ndarray, cand: np.ndarray,
-                          holder: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
-    """`shift_nearest`: the free-target mask (per live pair) the shift may use, without the pairs (i, k) among
-    `cand` for which robot i is not the nearest robot to q_k (ties to the lower index): a robot that is not
-    settled and is nearer that vacancy takes it itself, and a shift onto it would only move the vacancy away
-    from it. `live.holder` marks settle most pairs beyond doubt; `holder(robots, targets, dist)`
-    (meanshift_capture.nearest_holder) decides the rest."""
-    check = (free & cand).nonzero()[0]
-    if not len(check):
-        return free
-    if live.holder is None:
-        won, doubt = np.zeros(len(check), bool), np.arange(len(check))
-    else:
-        mark = live.holder[check]
-        won, doubt = mark > 0, (mark == 0).nonzero()[0]
-    if len(doubt):
-        won[doubt] = holder(live.robot[check[doubt]], live.target[check[doubt]], live.dist[check[doubt]])
-    out = free.copy()
-    out[check[~won]] = False
-    return out
-
-
-def brisk_mean_shift(mean_shift: np.ndarray, moving: np.ndarray, speed: float) -> np.ndarray:
-    """`mean_shift_floor`: the mean-shift velocity (14) of the `moving` robots (some weight positive, not going
-    straight onto a target) raised to at least `speed` along its own direction: (14) slows a robot
-    exponentially as it nears the weighted mean of the free targets it sees; the capture takes over within the
-    capture radius anyway."""
-    idx = moving.nonzero()[0]
-    if not len(idx):
-        return mean_shift
-    v = mean_shift[idx]
-    s = np.hypot(v[:, 0], v[:, 1])
-    slow = (s > 1e-9) & (s < speed)
-    out = mean_shift.copy()
-    out[idx[slow]] = v[slow] * (speed / s[slow])[:, None]
-    return out
-
-
-def step_into_shifts(escape: np.ndarray, blocked: np.ndarray, P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs,
-                     targets: Any, shifting_before: np.ndarray, radius: float, reach: float, speed: float
-                     ) -> np.ndarray:
-    """`shift_step_in`: a blocked robot (targets in view, every weight 0) that heard a neighbour j shifting last
-    cycle heads at `speed` for the target j is leaving (j's nearest target, within the capture `radius` of j)
-    if that target is within `reach` of it, instead of for its vacancy report: the shift frees that target
-    for it, next to it. With several such targets, the nearest."""
-    n = len(P)
-    pairs = (shifting_before[heard.j] & blocked[heard.i]).nonzero()[0]
-    if not len(pairs):
-        return escape
-    i, j = heard.i[pairs], heard.j[pairs]
-    _, k_on, _ = nearest_target(targets, P, j, n, radius)
-    k = k_on[j]
-    ok = (k >= 0).nonzero()[0]
-    i, k = i[ok], k[ok]
-    to = Q[k] - P[i]
-    d = np.hypot(to[:, 0], to[:, 1])
-    ok = ((d <= reach) & (d > 1e-9)).nonzero()[0]
-    if not len(ok):
-        return escape
-    ok = ok[np.lexsort((d[ok], i[ok]))]
-    first = ok[run_firsts(i[ok])]
-    out = escape.copy()
-    out[i[first]] = speed * to[first] / d[first][:, None]
-    return out
-
-
-def wait_for_far_vacancies(escape: np.ndarray, blocked: np.ndarray, vacancy_hop: np.ndarray, hops: int
-                           ) -> np.ndarray:
-    """`escape_hops`: a blocked robot (targets in view, every weight 0) whose vacancy report is more than `hops`
-    relays old does not fly off toward it (its escape velocity is set to 0). Its hop count 0 (7) spreads a
-    gradient (8) over every robot the report came through, and the settled robots shift the vacancy down that
-    gradient, one target per cycle, toward where the blocked robot stands; a robot flying to a report that is
-    many cycles old chases a vacancy that has moved toward where it was."""
-    wait = (blocked & (vacancy_hop > hops)).nonzero()[0]
-    if not len(wait):
-        return escape
-    out = escape.copy()
-    out[wait] = 0.0
-    return out
-
-
-def escape_along_relay(escape: np.ndarray, P: np.ndarray, reports: VacancyReports, heard: NeighbourPairs,
-                       vacancy_hop_before: np.ndarray, vacancy_at_before: np.ndarray, hops: int, speed: float
-                       ) -> np.ndarray:
-    """`escape_relay_hops`: an escaping robot whose report is more than `hops` relays old heads, at `speed`,
-    along the relay chain instead of straight at the vacancy: toward the mean direction of the heard
-    neighbours that broadcast the same vacancy with the fewest hops last cycle (a gradient of the vacancy's
-    hop field, as (8) is of the blocked robots'). A shift chain brings a vacancy along the same chain of
-    robots, so the two meet, where a robot flying straight to a report many cycles old misses it."""
-    moving = (escape[:, 0] != 0) | (escape[:, 1] != 0)
-    far = moving & (reports.hop > hops)
-    pairs = far[heard.i].nonzero()[0]
-    if not len(pairs):
-        return escape
-    i, j = heard.i[pairs], heard.j[pairs]
-    same = (np.abs(as_complex(vacancy_at_before)[j] - reports.at_z[i]) < 1e-9).nonzero()[0]
-    i, j = i[same], j[same]
-    if not len(i):
-        return escape
-    h = vacancy_hop_before[j]
-    h_min = np.full(len(P), np.iinfo(np.int64).max)
-    np.minimum.at(h_min, i, h)
-    on = (h == h_min[i]).nonzero()[0]
-    i, j = i[on], j[on]
-    o = as_complex(P)[j] - as_complex(P)[i]
-    u = o / np.maximum(np.abs(o), 1e-12)
-    g = np.bincount(i, weights=u.real, minlength=len(P)) + 1j * np.bincount(i, weights=u.imag, minlength=len(P))
-    robots = np.unique(i)
-    g = g[robots]
-    ok = np.abs(g) > 1e-9
-    robots, g = robots[ok], g[ok]
-    out = escape.copy()
-    out[robots] = speed * (g / np.abs(g)).view(float).reshape(-1, 2) if len(robots) else out[robots]
-    return out
 
 
 def wait_while_closing(escape: np.ndarray, blocked: np.ndarray, hop_now: np.ndarray, hop_before: np.ndarray
