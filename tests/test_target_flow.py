@@ -1,7 +1,9 @@
 """The target-flow prototypes of target_flow.py (vacancy_claims, escape_waits_closing, explore_memory): each
-stage on a hand-built case, and each field in a closed loop on a one-robot-wide strand."""
+stage on a hand-built case, and each field in a closed loop on the dna (the runner, kinematic world)."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,11 +12,9 @@ from scipy.spatial import cKDTree
 from swarm_bullet.controllers import meanshift as ms
 from swarm_bullet.controllers import meanshift_density as dens
 from swarm_bullet.controllers import target_flow as tf
-from swarm_bullet.controllers.base import Sensed
 from swarm_bullet.controllers.meanshift_vacancy import VacancyReports
-from swarm_bullet.metrics import all_on_targets, min_pair_distance
-from swarm_bullet.placement import start_positions
-from swarm_bullet.worlds.kinematic import KinematicWorld
+from swarm_bullet.runner import run_scenario
+from swarm_bullet.scenario import load_scenario
 
 
 def _reports(hop, at, stamp):
@@ -93,18 +93,11 @@ def test_the_prototypes_are_off_by_default_and_off_in_the_literal_reading():
 
 
 @pytest.mark.parametrize("field", [{"vacancy_claims": True}, {"escape_waits_closing": 3}, {"explore_memory": 5.0}])
-def test_each_prototype_converges_on_a_strand_without_contact(field):
-    Q = np.c_[np.arange(24.0), np.zeros(24)]                              # a 24 m line, one robot wide
-    p = ms.MeanShiftParams(**field)
-    P0, H0 = start_positions(Q, 24, 2, "around")
-    world = KinematicWorld(0.1)
-    world.reset(P0, H0)
-    rng = np.random.default_rng(2)
-    state = ms.init(24, Q, p, rng)
-    closest = min_pair_distance(P0)
-    while world.time < 60.0 and not all_on_targets(world.positions, Q, 0.05):
-        v, state = ms.step(Sensed(world.positions, Q, 0.1, world.time), state, p, rng)
-        world.step(v)
-        closest = min(closest, min_pair_distance(world.positions))
-    assert all_on_targets(world.positions, Q, 0.05), f"not converged in {world.time:.1f} s"
-    assert closest > 2 * p.r_body + p.bound_clearance - 1e-9
+def test_each_prototype_converges_on_the_dna_without_contact(field):
+    sc = load_scenario("fig5_dna.toml", seed=3)
+    stage = replace(sc.stages[0], shape="dna", timeout=60.0)
+    sc = replace(sc, n=40, stages=(stage,), params={**sc.params, **field}, record_every=1e9, name="flow")
+    summary, _ = run_scenario(sc, progress=False)
+    st = summary["stages"][0]
+    assert st["converged"], f"not converged: M1 {st['final_m1']}"
+    assert st["min_pair_distance_m"] > 2 * 0.15 + 0.02 - 1e-9
