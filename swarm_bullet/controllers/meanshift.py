@@ -59,7 +59,7 @@ from .meanshift_radio import approach_unheard
 from .meanshift_spares import law_targets
 from .meanshift_capture import capture_and_shift, capture_gains, follow_shifts, nearest_holder
 from .meanshift_tables import Moves, NeighbourPairs, SensedTargets
-from .target_flow import flow_escape, hop_cone, remember_taken, spread_claims
+from .target_flow import flow_escape, remember_taken, spread_claims
 from .meanshift_vacancy import (
     VacancyReports,
     vacancy_escape,
@@ -192,8 +192,6 @@ class MeanShiftParams:
                                      "relays away and fewer than last cycle's waits for it instead of flying to it")
     explore_memory: float = rule(0.0, lo=0.0, help="s; > 0: a stuck robot with no vacancy report heads for the "
                                  "nearest target it has not seen taken in this long; 0 = off (it waits)")
-    hop_cone: float = rule(0.0, lo=0.0, hi=180.0, help="deg; > 0: a robot gives weight 0 to free targets more than "
-                           "this far from its hop gradient (8), i.e. toward blocked robots; 0 = off")
     # target_flow.py: three target-flow prototypes, off (measured in docs/controller.md, "Target flow: prototypes
     # that did not win"); explore_memory keeps an (n, m) memory per swarm
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
@@ -250,7 +248,7 @@ class MeanShiftParams:
                        shift_follow=False, capture_gain=0.0, capture_unique=False,
                        shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False,
                        slide_below=0.0, own_memory=False, hop_age=False, spare_targets=0.0,
-                       vacancy_claims=False, escape_waits_closing=0, explore_memory=0.0, hop_cone=0.0)
+                       vacancy_claims=False, escape_waits_closing=0, explore_memory=0.0)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -524,8 +522,6 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         live = drop_covered_targets(live, P, Q, active, p.r_s, 2 * p.r_body + p.body_clearance)
     h_new, w, grad, gnorm, cos = roles_and_weights(P, heard, h_own, h_prev_j, h_min, h_common, live, blocked,
                                              has_targets, n, p)             # (7)-(10), (15)
-    if p.hop_cone > 0:                                                      # no targets toward blocked robots
-        w = hop_cone(w, cos, gnorm, live.robot, p.hop_cone)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
     seen = None if state.seen_taken is None else remember_taken(state.seen_taken, ri, tk, live, free, float(sensed.t))

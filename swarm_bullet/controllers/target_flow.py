@@ -157,14 +157,3 @@ def explore_unseen(escape: np.ndarray, stuck: np.ndarray, has_report: np.ndarray
     out = escape.copy()
     out[robots] = speed * to / np.maximum(np.hypot(to[:, 0], to[:, 1]), 1e-12)[:, None]
     return out
-
-
-def hop_cone(w: np.ndarray, cos: np.ndarray, gnorm: np.ndarray, robot: np.ndarray, angle: float) -> np.ndarray:
-    """`hop_cone`: the weights (15) without the free targets that lie more than `angle` degrees from the
-    robot's hop gradient (8), i.e. toward its blocked neighbours: the paper's angle term (9)-(10) only lowers
-    their weight, and a robot near a blocked one still drifts onto the targets next to it. `cos`: the cosine of
-    that angle per live pair (meanshift.pair_weights); robots with no gradient keep every weight."""
-    toward = (gnorm[robot] > 0) & (cos < np.cos(np.radians(angle))) & (w > 0)
-    if not np.count_nonzero(toward):
-        return w
-    return np.where(toward, 0.0, w)
