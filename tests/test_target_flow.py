@@ -1,4 +1,5 @@
-"""The target-flow prototypes of target_flow.py (vacancy_claims, escape_waits_closing, explore_memory): each
+"""The target-flow prototypes of target_flow.py (vacancy_claims, vacancy_poison, escape_waits_closing,
+explore_memory): each
 stage on a hand-built case, and each field in a closed loop on the dna (the runner, kinematic world)."""
 
 from __future__ import annotations
@@ -84,15 +85,58 @@ def test_explore_unseen_heads_for_the_nearest_target_not_seen_taken_lately():
     assert held[0].tolist() == [0.0, 0.0]                                   # a robot with a report follows it
 
 
+def _poison_case():
+    """Robot 1 sits on target 0 (a filled vacancy); robots 0 and 1 heard robot 2 report it (seen free at t = 5);
+    robot 2 holds a notice issued at 4 for target 2; robot 3 hears only robot 2, and target 0 is out of its
+    range; robot 1 broadcast a report of target 1."""
+    p = ms.MeanShiftParams()
+    P = np.array([[0.9, 0.0], [0.0, 0.05], [1.6, 0.0], [3.0, 0.0]])
+    Q = np.array([[0.0, 0.0], [10.0, 0.0], [-9.0, 0.0]])
+    nb, ri, tk, td, _ = ms.sense(P, cKDTree(Q), p)
+    density, _ = dens.local_density(P, ri, tk, td, 4, p, with_occupancy=False)
+    live = dens.live_pairs(P, Q, ri, tk, td, density, 4, p)
+    state = ms.init(4, Q, p, np.random.default_rng(0))
+    nan = [np.nan, np.nan]
+    state = ms.MeanShiftState(**{**state.__dict__,
+                                 "vacancy_at": np.array([[10.0, 0.0], [10.0, 0.0], [0.0, 0.0], nan]),
+                                 "vacancy_hop": np.array([4, 3, 2, 4]), "vacancy_stamp": np.array([5.1, 5.1, 5.0, -np.inf]),
+                                 "taken_at": np.array([nan, nan, [-9.0, 0.0], nan]),
+                                 "taken_stamp": np.array([-np.inf, -np.inf, 4.0, -np.inf])})
+    return p, P, nb, live, live.dist > p.delta_1, state
+
+
+def test_taken_notices_are_issued_by_robots_that_see_the_reported_vacancy_taken_and_relayed():
+    p, P, nb, live, free, state = _poison_case()
+    at, stamp = tf.taken_notices(P, nb, state, live, free, 6.0, 4, p.vacancy_ttl, p.r_s)
+    assert at[:2].tolist() == [0j, 0j] and stamp[:2].tolist() == [6.0, 6.0]   # they see target 0 taken: new notices
+    assert at[2] == -9 + 0j and stamp[2] == 4.0                             # 2 keeps its own
+    assert at[3] == -9 + 0j and stamp[3] == 4.0                             # 3 relays it
+    _, late = tf.taken_notices(P, nb, state, live, free, 4.0 + p.vacancy_ttl + 1.0, 4, p.vacancy_ttl, p.r_s)
+    assert not np.isfinite(late[2:]).any()                                  # older than the TTL: gone
+
+
+def test_poison_reports_replaces_a_report_older_than_its_notice_or_drops_it():
+    p, P, nb, live, free, state = _poison_case()
+    reports = _reports([3, 3, 0, 3], [[0.0, 0.0]] * 4, [5.0, 5.0, 6.0, 5.0])
+    notice_at, notice_stamp = np.zeros(4, complex), np.array([5.5, 4.0, 5.5, 5.5])
+    out = tf.poison_reports(reports, notice_at, notice_stamp, P, nb, state, 6.0, 4, p.vacancy_ttl, p.r_s)
+    assert out.at[0].tolist() == [10.0, 0.0] and out.hop[0] == 4 and out.stamp[0] == 5.1   # 1's report, one hop on
+    assert out.at[1].tolist() == [0.0, 0.0]                                 # seen free after its notice: kept
+    assert out.at[2].tolist() == [0.0, 0.0]                                 # a robot that sees it itself (hop 0)
+    assert np.isnan(out.at[3]).all() and out.hop[3] == 4                    # no other report heard: dropped
+
+
 def test_the_prototypes_are_off_by_default_and_off_in_the_literal_reading():
     p = ms.MeanShiftParams()
-    assert not p.vacancy_claims and p.escape_waits_closing == 0 and p.explore_memory == 0
-    on = ms.MeanShiftParams(variant="literal", vacancy_claims=True, escape_waits_closing=5, explore_memory=5.0)
+    assert not (p.vacancy_claims or p.vacancy_poison) and p.escape_waits_closing == 0 and p.explore_memory == 0
+    on = ms.MeanShiftParams(variant="literal", vacancy_claims=True, escape_waits_closing=5, explore_memory=5.0,
+                            vacancy_poison=True)
     r = on.resolved()
-    assert not r.vacancy_claims and r.escape_waits_closing == 0 and r.explore_memory == 0
+    assert not (r.vacancy_claims or r.vacancy_poison) and r.escape_waits_closing == 0 and r.explore_memory == 0
 
 
-@pytest.mark.parametrize("field", [{"vacancy_claims": True}, {"escape_waits_closing": 3}, {"explore_memory": 5.0}])
+@pytest.mark.parametrize("field", [{"vacancy_claims": True}, {"escape_waits_closing": 3}, {"explore_memory": 5.0},
+                                   {"vacancy_poison": True}])
 def test_each_prototype_converges_on_the_dna_without_contact(field):
     sc = load_scenario("fig5_dna.toml", seed=3)
     stage = replace(sc.stages[0], shape="dna", timeout=60.0)

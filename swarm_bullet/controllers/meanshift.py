@@ -59,7 +59,7 @@ from .meanshift_radio import approach_unheard
 from .meanshift_spares import law_targets
 from .meanshift_capture import capture_and_shift, capture_gains, follow_shifts, nearest_holder
 from .meanshift_tables import Moves, NeighbourPairs, SensedTargets
-from .target_flow import flow_escape, remember_taken, spread_claims
+from .target_flow import flow_escape, notice_fields, poison_reports, remember_taken, spread_claims, taken_notices
 from .meanshift_vacancy import (
     VacancyReports,
     vacancy_escape,
@@ -192,7 +192,9 @@ class MeanShiftParams:
                                      "relays away and fewer than last cycle's waits for it instead of flying to it")
     explore_memory: float = rule(0.0, lo=0.0, help="s; > 0: a stuck robot with no vacancy report heads for the "
                                  "nearest target it has not seen taken in this long; 0 = off (it waits)")
-    # target_flow.py: three target-flow prototypes, off (measured in docs/controller.md, "Target flow: prototypes
+    vacancy_poison: bool = rule(False, help="a robot that sees a reported vacancy taken broadcasts a notice; reports "
+                                "of it seen free before the notice are replaced by another neighbour's, or dropped")
+    # target_flow.py: four target-flow prototypes, off (measured in docs/controller.md, "Target flow: prototypes
     # that did not win"); explore_memory keeps an (n, m) memory per swarm
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
@@ -248,7 +250,8 @@ class MeanShiftParams:
                        shift_follow=False, capture_gain=0.0, capture_unique=False,
                        shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False,
                        slide_below=0.0, own_memory=False, hop_age=False, spare_targets=0.0,
-                       vacancy_claims=False, escape_waits_closing=0, explore_memory=0.0)
+                       vacancy_claims=False, escape_waits_closing=0, explore_memory=0.0,
+                       vacancy_poison=False)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -282,6 +285,8 @@ class MeanShiftState:
     own_vacancy_hop: np.ndarray | None = None    # the robot's own last vacancy report (own_memory), likewise:
     own_vacancy_at: np.ndarray | None = None     # as vacancy_hop, vacancy_at, vacancy_stamp
     own_vacancy_stamp: np.ndarray | None = None
+    taken_at: np.ndarray | None = None    # (n, 2) the filled vacancy of the robot's "taken" notice (vacancy_poison;
+    taken_stamp: np.ndarray | None = None  # a broadcast) and (n,) when it was issued; None: off
     seen_taken: np.ndarray | None = None  # (n, m) when each robot last saw each target taken (explore_memory;
     #                                       its own memory, not a broadcast; -inf: never; None: off)
 
@@ -525,6 +530,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
     seen = None if state.seen_taken is None else remember_taken(state.seen_taken, ri, tk, live, free, float(sensed.t))
+    notices = taken_notices(P, heard, state, live, free, float(sensed.t), n, p.vacancy_ttl,
+                            p.r_s - p.target_margin) if p.vacancy_poison and p.vacancy_speed > 0 else None
     gain = capture_gains(nb, n, p, active if failed else None)
     goal = filled(n, -1, np.int64) if p.shift_commit else None
     moves = Moves(n)                                                        # straight onto a target
@@ -540,7 +547,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     guidance = guidance_velocity(P, Q, ~has_targets, state.target_tree, p)  # (12)-(13)
 
     reports, escape = relay_and_escape(P, Q, live, w, free, state, heard, nb, sensed, has_targets, positive,
-                                       own_report, n, p, seen)
+                                       own_report, n, p, seen, notices)
     escaping = (escape[:, 0] != 0) | (escape[:, 1] != 0)
     if np.count_nonzero(escaping):
         if p.escape_yields:
@@ -559,6 +566,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     return v, MeanShiftState(hop_count=h_new, vacancy_hop=reports.hop, vacancy_at=reports.at,
                              vacancy_stamp=reports.stamp, escaping=escaping, capturing=capturing, shifting=shifting,
                              target_tree=state.target_tree, spacing=state.spacing, seen_taken=seen,
+                             **notice_fields(notices, n),
                              shift_goal=None if goal is None else np.where(shifting, goal, -1),
                              hop_stamp=np.full(n, float(sensed.t)) if p.hop_age else None,
                              **(own_memory_of(h_new, reports) if p.own_memory else {}))
@@ -567,7 +575,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 def relay_and_escape(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, free: np.ndarray,
                      state: MeanShiftState, heard: NeighbourPairs, nb: NeighbourPairs, sensed: Sensed,
                      has_targets: np.ndarray, positive: np.ndarray, own_report: VacancyReports | None, n: int,
-                     p: MeanShiftParams, seen_taken: np.ndarray | None = None) -> tuple[VacancyReports, np.ndarray]:
+                     p: MeanShiftParams, seen_taken: np.ndarray | None = None, notices: tuple | None = None
+                     ) -> tuple[VacancyReports, np.ndarray]:
     """This cycle's vacancy reports and the escape velocity (meanshift_vacancy; with vacancy_speed 0, the
     reports as broadcast and no escape): a stuck robot (no positive weight, or with vacancy_guidance no
     target in view) heads for the vacancy its report names, and (earshot_speed, a radio shorter than r_s)
@@ -577,6 +586,9 @@ def relay_and_escape(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarra
     if p.vacancy_speed <= 0:
         return VacancyReports(state.vacancy_hop, state.vacancy_at, state.vacancy_stamp, None), np.zeros((n, 2))
     reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report, free)
+    if notices is not None:
+        reports = poison_reports(reports, *notices, P, heard, state, float(sensed.t), n, p.vacancy_ttl,
+                                 p.r_s - p.target_margin)
     if p.vacancy_claims:
         reports = spread_claims(reports, P, heard, state, float(sensed.t), n, p.vacancy_ttl, p.r_s - p.target_margin)
     stuck = (has_targets & ~positive) | (~has_targets if p.vacancy_guidance else False)
@@ -615,5 +627,6 @@ make_params = make_params_for("meanshift", MeanShiftParams, PRESETS)
 SPEC = ControllerSpec(
     name="meanshift", params_type=MeanShiftParams, presets=PRESETS, init=init, step=step, make_params=make_params,
     # every per-robot field of MeanShiftState is what the robot broadcast (message loss acts on them)
-    broadcast_fields=("hop_count", "hop_stamp", "vacancy_hop", "vacancy_at", "vacancy_stamp", "escaping", "capturing", "shifting"),
+    broadcast_fields=("hop_count", "hop_stamp", "vacancy_hop", "vacancy_at", "vacancy_stamp", "escaping", "capturing", "shifting",
+                      "taken_at", "taken_stamp"),
 )

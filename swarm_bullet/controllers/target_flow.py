@@ -1,4 +1,4 @@
-"""Target-flow prototypes of the mean-shift law's improved variant: three ways to send stuck robots to
+"""Target-flow prototypes of the mean-shift law's improved variant: four ways to send stuck robots to
 vacancies faster, each its own `MeanShiftParams` field, all off by default (measured in docs/controller.md,
 "Target flow: prototypes that did not win").
 
@@ -8,6 +8,11 @@ vacancies faster, each its own `MeanShiftParams` field, all off by default (meas
   "escaping" flag and its report) that is nearer to it; a robot whose report names a vacancy claimed ahead
   of it takes instead the freshest report a heard neighbour broadcast for another vacancy, and broadcasts
   that, so the robots behind it are routed there too.
+- `vacancy_poison` (`taken_notices`, `poison_reports`): a robot that hears a report of a vacancy inside
+  its own range that it sees taken broadcasts a "taken" notice (location, time), relayed like a report;
+  a robot's relayed report of that vacancy seen free before the notice is replaced by another heard
+  report, or dropped. A filled vacancy's report otherwise keeps circulating, fresher than the report of
+  a live vacancy many relays away (the "stamped" relay adopts the freshest), until the TTL.
 - `escape_waits_closing` (`wait_while_closing`): a blocked robot whose report comes nearer by a relay each
   cycle (a shift chain is bringing the vacancy down its hop gradient (8)) stays where it is instead of
   flying to where the vacancy was when it was seen.
@@ -75,39 +80,53 @@ def report_targets(at: np.ndarray, tree: Any) -> np.ndarray:
 def spread_claims(reports: VacancyReports, P: np.ndarray, heard: NeighbourPairs, state: Any, t_now: float,
                   n: int, ttl: float, own_range: float) -> VacancyReports:
     """`vacancy_claims`: this cycle's reports, with every robot whose report names a vacancy claimed ahead of
-    it (`claimed_ahead`) switched to the freshest unclaimed report a neighbour broadcast (then the fewest hops,
-    then the lowest index), one hop older. Robots that see a vacancy themselves (hop 0) keep theirs."""
+    it (`claimed_ahead`) switched to the freshest unclaimed report a neighbour broadcast (`switch_reports`).
+    Robots that see a vacancy themselves (hop 0) keep theirs."""
     if not np.count_nonzero(state.escaping) or not len(heard.i):
         return reports
     tree = state.target_tree
-    Q, m = tree.data, len(tree.data)
+    m = len(tree.data)
     before = report_targets(state.vacancy_at, tree)
-    claims = claimed_ahead(P, heard, state.escaping, before, Q, m)
+    claims = claimed_ahead(P, heard, state.escaping, before, tree.data, m)
     if not len(claims):
         return reports
     mine = report_targets(reports.at, tree)
-    relayed = (reports.hop > 0) & (mine >= 0)
+    relayed = ((reports.hop > 0) & (mine >= 0)).nonzero()[0]
     switch = np.zeros(n, bool)
-    switch[relayed] = np.isin(np.arange(n)[relayed] * m + mine[relayed], claims, assume_unique=False)
+    switch[relayed] = np.isin(relayed * m + mine[relayed], claims)
+    return switch_reports(reports, switch, lambda i, k: np.isin(i * m + k, claims), P, heard, state, t_now, n,
+                          ttl, own_range, drop=False)
+
+
+def switch_reports(reports: VacancyReports, switch: np.ndarray, excluded: Any, P: np.ndarray, heard: NeighbourPairs,
+                   state: Any, t_now: float, n: int, ttl: float, own_range: float, drop: bool) -> VacancyReports:
+    """The reports with each robot in `switch` given the freshest report a heard neighbour broadcast last cycle
+    (then the fewest hops, then the lowest index), one hop older, among those that name another target than
+    its own report, are younger than `ttl`, lie outside its own range (it would see that vacancy itself) and
+    are not `excluded(robot, target)`. A robot with no such report keeps its own, or with `drop` has none."""
     if not np.count_nonzero(switch):
         return reports
+    tree = state.target_tree
+    before = report_targets(state.vacancy_at, tree)
+    mine = report_targets(reports.at, tree)
     sel = switch[heard.i].nonzero()[0]                                      # the pairs of the robots that switch
     i, j = heard.i[sel], heard.j[sel]
     k = before[j]
     ok = (k >= 0) & (k != mine[i]) & (state.vacancy_stamp[j] >= t_now - ttl - 1e-9)
     i, j, k = i[ok], j[ok], k[ok]
-    to = Q[k] - P[i]
-    ok = (np.einsum("ij,ij->i", to, to) > own_range * own_range) & ~np.isin(i * m + k, claims)
+    to = tree.data[k] - P[i]
+    ok = (np.einsum("ij,ij->i", to, to) > own_range * own_range) & ~excluded(i, k)
     i, j = i[ok], j[ok]
-    if not len(i):
-        return reports
-    order = np.lexsort((j, state.vacancy_hop[j], -state.vacancy_stamp[j], i))   # freshest, fewest hops, lowest j
-    first = order[run_firsts(i[order])]
-    robot, src = i[first], j[first]
     hop, stamp, at_z = reports.hop.copy(), reports.stamp.copy(), reports.at_z.copy()
-    hop[robot] = np.minimum(state.vacancy_hop[src] + 1, n)
-    stamp[robot] = state.vacancy_stamp[src]
-    at_z[robot] = as_complex(state.vacancy_at)[src]
+    if drop:
+        hop[switch], stamp[switch], at_z[switch] = n, -np.inf, complex(np.nan, np.nan)
+    if len(i):
+        order = np.lexsort((j, state.vacancy_hop[j], -state.vacancy_stamp[j], i))
+        first = order[run_firsts(i[order])]
+        robot, src = i[first], j[first]
+        hop[robot] = np.minimum(state.vacancy_hop[src] + 1, n)
+        stamp[robot] = state.vacancy_stamp[src]
+        at_z[robot] = as_complex(state.vacancy_at)[src]
     return VacancyReports(hop, at_z.view(float).reshape(n, 2), stamp, at_z)
 
 
@@ -157,3 +176,61 @@ def explore_unseen(escape: np.ndarray, stuck: np.ndarray, has_report: np.ndarray
     out = escape.copy()
     out[robots] = speed * to / np.maximum(np.hypot(to[:, 0], to[:, 1]), 1e-12)[:, None]
     return out
+
+
+def taken_notices(P: np.ndarray, heard: NeighbourPairs, state: Any, live: Any, free: np.ndarray, t_now: float,
+                  n: int, ttl: float, own_range: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """`vacancy_poison`: each robot's "taken" notice this cycle, (location x + iy, time; nan / -inf: none). A
+    robot that heard a neighbour report a vacancy inside its own range that it does not see free (it sees it
+    taken) issues one, stamped now; else it relays the freshest notice it heard (last cycle's broadcasts),
+    or keeps its own, until it is older than `ttl`."""
+    tree = state.target_tree
+    m = len(tree.data)
+    z = as_complex(P)
+    at_j = as_complex(state.vacancy_at)[heard.j]
+    to = at_j - z[heard.i]
+    inside = (to.real * to.real + to.imag * to.imag <= own_range * own_range).nonzero()[0]   # nan: outside
+    k = report_targets(state.vacancy_at, tree)[heard.j[inside]]
+    free_keys = live.robot[free] * m + live.target[free]
+    taken = (k >= 0) & ~np.isin(heard.i[inside] * m + k, free_keys)
+    at = np.full(n, complex(np.nan, np.nan))
+    stamp = np.full(n, -np.inf)
+    prev_at = as_complex(state.taken_at) if state.taken_at is not None else at.copy()
+    prev_stamp = state.taken_stamp if state.taken_stamp is not None else stamp.copy()
+    heard_stamp = np.full(n, -np.inf)
+    np.maximum.at(heard_stamp, heard.i, prev_stamp[heard.j])
+    win = (prev_stamp[heard.j] == heard_stamp[heard.i]) & np.isfinite(prev_stamp[heard.j])
+    at[heard.i[win]] = prev_at[heard.j[win]]
+    stamp[heard.i[win]] = prev_stamp[heard.j[win]]
+    keep_own = prev_stamp > stamp                                           # one's own notice, if fresher
+    at[keep_own], stamp[keep_own] = prev_at[keep_own], prev_stamp[keep_own]
+    mine = heard.i[inside[taken]]
+    at[mine] = at_j[inside[taken]]
+    stamp[mine] = t_now
+    old = stamp < t_now - ttl - 1e-9
+    at[old], stamp[old] = complex(np.nan, np.nan), -np.inf
+    return at, stamp
+
+
+def notice_fields(notices: tuple | None, n: int) -> dict:
+    """The state fields of this cycle's "taken" notices (`taken_notices`; None: vacancy_poison is off)."""
+    if notices is None:
+        return {}
+    return {"taken_at": notices[0].view(float).reshape(n, 2), "taken_stamp": notices[1]}
+
+
+def poison_reports(reports: VacancyReports, taken_at: np.ndarray, taken_stamp: np.ndarray, P: np.ndarray,
+                   heard: NeighbourPairs, state: Any, t_now: float, n: int, ttl: float, own_range: float
+                   ) -> VacancyReports:
+    """`vacancy_poison`: a relayed report of a vacancy that the robot's "taken" notice names, seen free before
+    the notice was issued, is replaced by the freshest other report a neighbour broadcast that no notice of
+    its own names (`switch_reports`), or dropped: a filled vacancy's report otherwise travels on around the
+    robots, looks fresher than the report of a live vacancy many relays away, and leaves robots that see the
+    filled one taken without any report until the TTL ends it."""
+    dead = (reports.hop > 0) & (np.abs(reports.at_z - taken_at) < 1e-9) & (reports.stamp < taken_stamp)
+    if not np.count_nonzero(dead):
+        return reports
+    Q = state.target_tree.data
+    return switch_reports(reports, dead, lambda i, k: np.abs((Q[k, 0] + 1j * Q[k, 1]) - taken_at[i]) < 1e-9, P,
+                          heard, state, t_now, n, ttl, own_range, drop=True)
