@@ -581,8 +581,9 @@ def relay_and_escape(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarra
     reports as broadcast and no escape): a stuck robot (no positive weight, or with vacancy_guidance no
     target in view) heads for the vacancy its report names, and (earshot_speed, a radio shorter than r_s)
     a waiting robot moves toward its nearest target while it cannot hear that target's holder. The
-    target-flow prototypes (target_flow.py) act here when on: `vacancy_claims` on the reports,
-    `escape_waits_closing` and `explore_memory` (with `seen_taken`, this cycle's memory) on the escape."""
+    target-flow prototypes (target_flow.py) act here when on: `vacancy_poison` (with `notices`, this cycle's
+    "taken" notices) and `vacancy_claims` on the reports, `escape_waits_closing` and `explore_memory` (with
+    `seen_taken`, this cycle's memory) on the escape."""
     if p.vacancy_speed <= 0:
         return VacancyReports(state.vacancy_hop, state.vacancy_at, state.vacancy_stamp, None), np.zeros((n, 2))
     reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report, free)
