@@ -33,6 +33,12 @@ step and outside it (the controller and the runner). ``--versus KEY=VALUE``
 wall-clock time, and checks that both give the same run (final M1, contacts, min pair distance):
 
     python benchmarks/physics_speed.py --formation --n 350 1000 --repeat 2 --set robots_per_client=100 --versus workers=2
+
+``--physics-hz`` and ``--iterations`` set the physics rate and the solver iterations per physics
+step: of both trees' worlds in the random-command runs, of this tree's world only (as ``--set``)
+with ``--formation``, ``--loading`` and ``--step-order``:
+
+    python benchmarks/physics_speed.py --formation --n 10 350 --physics-hz 50 --iterations 20 --baseline /tmp/old
 """
 
 from __future__ import annotations
@@ -450,6 +456,11 @@ def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
     options, versus = key_values(args.set), key_values(args.versus)
     if args.step_order or args.loading or args.formation:
+        # --physics-hz and --iterations, when not the defaults, set this tree's world there too
+        for key, value, default in (("physics_hz", args.physics_hz, 100.0),
+                                    ("solver_iterations", args.iterations, 10)):
+            if value != default:
+                options.setdefault(key, value)
         return other_mode(args, options, versus)
     base = load_baseline(args.baseline) if args.baseline else None
     settings = BulletSettings(contact_polling=args.polling, merge_fixed_links=not args.no_merge,
