@@ -77,8 +77,8 @@ class BulletSettings:
 
     # The solver makes solver_iterations passes per physics step, so a lower rate needs more of
     # them: below physics_hz x solver_iterations = 1000 passes per simulated second the wheels lag
-    # their targets (at 50 Hz with 10, the Burger's yaw rate on an arc falls 33 % short and a
-    # stopping robot creeps; with 20, both as at 100 Hz with 10: docs/physics.md, "The physics rate").
+    # their targets (the Burger's yaw rate on an arc falls short and a stopping robot creeps; the
+    # measurements are in docs/physics.md, "The physics rate").
     physics_hz: float = rule(100.0, lo=1.0, hi=100_000.0,
                              help="physics steps per second; dt must be a whole number of them")
     k_omega: float | None = rule(None, lo=0.0, lo_open=True,
