@@ -94,21 +94,22 @@ def spread_claims(reports: VacancyReports, P: np.ndarray, heard: NeighbourPairs,
     relayed = ((reports.hop > 0) & (mine >= 0)).nonzero()[0]
     switch = np.zeros(n, bool)
     switch[relayed] = np.isin(relayed * m + mine[relayed], claims)
-    return switch_reports(reports, switch, lambda i, k: np.isin(i * m + k, claims), P, heard, state, t_now, n,
-                          ttl, own_range, drop=False)
+    return switch_reports(reports, switch, lambda i, k: np.isin(i * m + k, claims), before, mine, P, heard, state,
+                          t_now, n, ttl, own_range, drop=False)
 
 
-def switch_reports(reports: VacancyReports, switch: np.ndarray, excluded: Any, P: np.ndarray, heard: NeighbourPairs,
-                   state: Any, t_now: float, n: int, ttl: float, own_range: float, drop: bool) -> VacancyReports:
+def switch_reports(reports: VacancyReports, switch: np.ndarray, excluded: Any, before: np.ndarray, mine: np.ndarray,
+                   P: np.ndarray, heard: NeighbourPairs, state: Any, t_now: float, n: int, ttl: float, own_range: float,
+                   drop: bool) -> VacancyReports:
     """The reports with each robot in `switch` given the freshest report a heard neighbour broadcast last cycle
     (then the fewest hops, then the lowest index), one hop older, among those that name another target than
     its own report, are younger than `ttl`, lie outside its own range (it would see that vacancy itself) and
-    are not `excluded(robot, target)`. A robot with no such report keeps its own, or with `drop` has none."""
+    are not `excluded(robot, target)`. A robot with no such report keeps its own, or with `drop` has none.
+    `before`, `mine`: the target each broadcast report of last cycle and each report of this cycle names
+    (report_targets)."""
     if not np.count_nonzero(switch):
         return reports
     tree = state.target_tree
-    before = report_targets(state.vacancy_at, tree)
-    mine = report_targets(reports.at, tree)
     sel = switch[heard.i].nonzero()[0]                                      # the pairs of the robots that switch
     i, j = heard.i[sel], heard.j[sel]
     k = before[j]
@@ -243,6 +244,8 @@ def poison_reports(reports: VacancyReports, taken_at: np.ndarray, taken_stamp: n
     dead = (reports.hop > 0) & (np.abs(reports.at_z - taken_at) < 1e-9) & (reports.stamp < taken_stamp)
     if not np.count_nonzero(dead):
         return reports
-    Q = state.target_tree.data
-    return switch_reports(reports, dead, lambda i, k: np.abs((Q[k, 0] + 1j * Q[k, 1]) - taken_at[i]) < 1e-9, P,
-                          heard, state, t_now, n, ttl, own_range, drop=True)
+    tree = state.target_tree
+    q = as_complex(tree.data)
+    return switch_reports(reports, dead, lambda i, k: np.abs(q[k] - taken_at[i]) < 1e-9,
+                          report_targets(state.vacancy_at, tree), report_targets(reports.at, tree), P, heard, state,
+                          t_now, n, ttl, own_range, drop=True)
