@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .meanshift_density import LivePairs
+from .meanshift_density import LivePairs, holders_from_marks
 from .safety import as_complex
 from .meanshift_tables import (
     NeighbourPairs,
@@ -67,13 +67,9 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
             # than 2 r_body + clearance (pairwise bound); only the others are checked
             # (live.holder: +1 / -1 beyond doubt the nearest robot or not, from the density's sorted pairs)
             check = td[first] >= p.r_body + 0.5 * p.body_clearance
-            if live.holder is None:
-                win, doubt = ~check, check.nonzero()[0]
-            else:
-                mark = np.where(check, live.holder[first], 1)                   # 1: beyond doubt too
-                win, doubt = mark > 0, (mark == 0).nonzero()[0]
-            if len(doubt):
-                win[doubt] = nearest_holder(nb, P, Q, ri[first[doubt]], live.target[first[doubt]], td[first[doubt]], n)
+            mark = np.where(check, 0 if live.holder is None else live.holder[first], 1)   # 1: beyond doubt too
+            win = holders_from_marks(mark, lambda d: nearest_holder(nb, P, Q, ri[first[d]], live.target[first[d]],
+                                                                    td[first[d]], n))
             if np.count_nonzero(win) < len(win):
                 first = first[win]
         robots = ri[first]
@@ -163,15 +159,9 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
         d_on, k_on, _ = nearest_target(targets, P, j, n, radius)
         d_on, k_on = d_on[j], k_on[j]
         still = k_on >= 0
-    if mark is not None:
-        still &= mark >= 0
-        doubt = still & (mark == 0)
-    else:
-        doubt = still
-    on = doubt.nonzero()[0]
-    if len(on):                                                             # ... if it is its nearest robot
-        d = targets.dist[pair[on]] if d_on is None else d_on[on]
-        still[on] = nearest_holder(nb, P, Q, j[on], k_on[on], d, n)
+    still = holders_from_marks(np.where(still, 0 if mark is None else mark, -1),   # ... if it is its nearest robot
+                               lambda on: nearest_holder(nb, P, Q, j[on], k_on[on],
+                                                         targets.dist[pair[on]] if d_on is None else d_on[on], n))
     keep = still.nonzero()[0]
     i, k = i[keep], k_on[keep]
     o = as_complex(Q)[k] - as_complex(P)[i]                                 # q_k - p_i

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from .meanshift_density import LivePairs
+from .meanshift_density import LivePairs, holders_from_marks
 from .meanshift_tables import Moves
 
 
@@ -36,13 +36,8 @@ def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray,
     if not np.count_nonzero(cand):
         return
     first = cand.nonzero()[0]                       # one want per robot, each (robot, target) pair once: its only pair
-    if live.holder is None:
-        won, doubt = np.zeros(len(first), bool), np.arange(len(first))
-    else:                                                                   # +1 / -1: beyond doubt
-        mark = live.holder[first]
-        won, doubt = mark > 0, (mark == 0).nonzero()[0]
-    if len(doubt):
-        won[doubt] = holder(ri[first[doubt]], live.target[first[doubt]], live.dist[first[doubt]])
+    mark = np.zeros(len(first), np.int8) if live.holder is None else live.holder[first]   # +1 / -1: beyond doubt
+    won = holders_from_marks(mark, lambda d: holder(ri[first[d]], live.target[first[d]], live.dist[first[d]]))
     first = first[won]
     robots = ri[first]
     moves.set(robots, live.offset[first])

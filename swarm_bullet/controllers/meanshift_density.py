@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Callable, NamedTuple
 
 import numpy as np
 
@@ -137,6 +137,16 @@ def holder_marks(order: np.ndarray, td_s: np.ndarray, firsts: np.ndarray, group_
     marks = np.empty(len(order), np.int8)
     marks[order] = np.subtract(sole_s, beaten_s, dtype=np.int8)             # the two never hold together
     return marks
+
+
+def holders_from_marks(marks: np.ndarray, ask: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """Per candidate (robot i, target k), is i the nearest robot to q_k: a +1 / -1 mark (`holder_marks`) is
+    beyond doubt; the candidates marked 0 are decided by `ask(their indices)` (meanshift_capture.nearest_holder)."""
+    won = marks > 0
+    doubt = (marks == 0).nonzero()[0]
+    if len(doubt):
+        won[doubt] = ask(doubt)
+    return won
 
 
 class LivePairs(NamedTuple):
