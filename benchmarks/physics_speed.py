@@ -8,6 +8,7 @@
     python benchmarks/physics_speed.py --formation --n 10 --repeat 8 --baseline /tmp/old --split
     python benchmarks/physics_speed.py --loading --n 10 100 1000 --repeat 3 --profile paper-sim
     python benchmarks/physics_speed.py --step-order 12 84 --repeat 5
+    python benchmarks/physics_speed.py --at-rest --n 200 350 --shapes star dna --timeouts 1 120
 
 RTF = simulated seconds per wall-clock second (the "RTF cpu" column divides by this process's CPU
 time instead, which is steadier on a shared machine). Robots start on a square grid 0.6 m apart and follow random-ish planar commands (a slowly
@@ -33,6 +34,12 @@ step and outside it (the controller and the runner). ``--versus KEY=VALUE``
 wall-clock time, and checks that both give the same run (final M1, contacts, min pair distance):
 
     python benchmarks/physics_speed.py --formation --n 350 1000 --repeat 2 --set robots_per_client=100 --versus workers=2
+
+``--at-rest`` measures how much robot-time of formation runs (``--shapes``, ``--n``, to M2 or T2)
+could sleep: the fraction of robot control periods whose wheel rim speeds sent and read back are
+both below 1, 3 and 10 mm/s, and among the robots within 2 cm of a target; then the cost of 50
+robots at rest, awake and put to sleep by Bullet's activation states (docs/physics.md, "Sleeping
+robots at rest").
 
 ``--physics-hz`` and ``--iterations`` set the physics rate and the solver iterations per physics
 step: of both trees' worlds in the random-command runs, of this tree's world only (as ``--set``)
@@ -243,10 +250,11 @@ def step_clock(world_cls, mark: float, split: bool = False):
         pybullet.stepSimulation = orig_sim
 
 
-def formation_run(n: int, timeout: float, impl_pkg=None, shape: str = "star", seed: int = 0,
-                  options: dict | None = None, mark: float = 0.0, split: bool = False) -> dict:
-    """One formation run through run_scenario in the bullet world: wall time, simulated time,
-    contacts, and the CPU cost per simulated second of the steps from `mark` on."""
+def formation_scenario(n: int, timeout: float, impl_pkg=None, shape: str = "star", seed: int = 0,
+                       options: dict | None = None):
+    """(scenario, run_scenario, BulletWorld class) of the Fig. 5 star scenario (paper-sim, start
+    "around") in the bullet world with `shape`, `n` and one stage of `timeout` s, of this tree or of
+    a baseline package."""
     from dataclasses import replace
 
     load, run, root = _scenario_api(impl_pkg)
@@ -256,6 +264,14 @@ def formation_run(n: int, timeout: float, impl_pkg=None, shape: str = "star", se
     stage = replace(sc.stages[0], shape=shape, timeout=timeout)
     sc = replace(sc, world="bullet", n=n, stages=(stage,), record_every=1e9,
                  bullet=dict(options or {}), name=f"speed-{shape}-{n}")
+    return sc, run, world_cls
+
+
+def formation_run(n: int, timeout: float, impl_pkg=None, shape: str = "star", seed: int = 0,
+                  options: dict | None = None, mark: float = 0.0, split: bool = False) -> dict:
+    """One formation run through run_scenario in the bullet world: wall time, simulated time,
+    contacts, and the CPU cost per simulated second of the steps from `mark` on."""
+    sc, run, world_cls = formation_scenario(n, timeout, impl_pkg, shape, seed, options)
     t0, c0 = time.perf_counter(), time.process_time()
     with step_clock(world_cls, mark, split) as clock:
         summary, _ = run(sc, progress=False)
@@ -271,6 +287,100 @@ def formation_run(n: int, timeout: float, impl_pkg=None, shape: str = "star", se
         out["split"] = {"physics": clock["physics"] / span, "world": (clock["step"] - clock["physics"]) / span,
                         "outside": cost - clock["step"] / span}
     return out
+
+
+@contextmanager
+def rim_speeds(world_cls):
+    """Record, after every world step, each robot's position, the wheel rim speed sent and the one
+    read back (both max(|v|, |omega| b / 2), b the wheel separation) while the block runs."""
+    orig, rec = world_cls.step, {"pos": [], "sent": [], "read": []}
+
+    def step(self, velocities):
+        rec["pos"].append(self.positions)
+        orig(self, velocities)
+        half = 0.5 * self.profile.wheel_separation
+        (v, omega), (vb, omega_b) = self.last_commands, self.body_velocities()
+        rec["sent"].append(np.maximum(np.abs(v), np.abs(omega) * half))
+        rec["read"].append(np.maximum(np.abs(vb), np.abs(omega_b) * half))
+
+    world_cls.step = step
+    try:
+        yield rec
+    finally:
+        world_cls.step = orig
+
+
+def _percents(fractions: dict) -> str:
+    return " / ".join("-" if v is None else f"{100 * v:.1f}%" for v in fractions.values())
+
+
+def at_rest(ns, shapes, timeout: float, options: dict, below=(0.001, 0.003, 0.01), near: float = 0.02) -> list[dict]:
+    """How much of a formation run's robot-time could sleep: the fraction of robot control periods
+    whose wheel rim speeds sent and read back (`rim_speeds`) are both below each of `below` (m/s),
+    over the whole run and its second half, and among the robots within `near` of a target; the
+    median rim speed sent to those."""
+    from scipy.spatial import cKDTree
+
+    rows = []
+    print(f"robot-time at rest (rim speeds sent and read back both below {', '.join(f'{1e3 * b:g}' for b in below)} mm/s)")
+    for shape in shapes:
+        for n in ns:
+            sc, run, world_cls = formation_scenario(n, timeout, shape=shape, options=options)
+            with rim_speeds(world_cls) as rec:
+                summary, recording = run(sc, progress=False)
+            st = summary["stages"][0]
+            dist = cKDTree(recording.targets[0]).query(np.array(rec["pos"]))[0]
+            sent, read = np.array(rec["sent"]), np.array(rec["read"])
+            late = np.arange(len(sent)) >= len(sent) // 2
+            on = dist < near
+            rest = {b: (sent < b) & (read < b) for b in below}
+            row = {"shape": shape, "n": n, "m2_s": st["convergence_time_s"], "contacts": st["robot_contacts"],
+                   "near_fraction": float(on.mean()), "near_fraction_second_half": float(on[late].mean()),
+                   "near_median_sent_m_s": float(np.median(sent[on])) if on.any() else None,
+                   "rest_fraction": {f"{b:g}": float(r.mean()) for b, r in rest.items()},
+                   "rest_fraction_second_half": {f"{b:g}": float(r[late].mean()) for b, r in rest.items()},
+                   "rest_fraction_near": {f"{b:g}": float(r[on].mean()) if on.any() else None for b, r in rest.items()}}
+            print(f"{shape} n = {n}: M2 {row['m2_s']} s, {row['contacts']} contacts; at rest: whole run "
+                  f"{_percents(row['rest_fraction'])}, second half {_percents(row['rest_fraction_second_half'])}; within "
+                  f"{100 * near:g} cm of a target {100 * row['near_fraction']:.0f}% of robot-time "
+                  f"({100 * row['near_fraction_second_half']:.0f}% in the second half), of which at rest "
+                  f"{_percents(row['rest_fraction_near'])}, median rim speed sent {row['near_median_sent_m_s'] or 0:.3f} m/s",
+                  flush=True)
+            rows.append(row)
+    return rows
+
+
+def sleep_cost(n: int, periods: int, repeat: int, profile: str = "paper-sim") -> dict:
+    """CPU us per robot and physics step of n robots at rest (wheel targets 0, 1 m apart) awake, and
+    put to sleep by Bullet's activation states (`changeDynamics(activationState=...)`), alternated
+    ``repeat`` times in one world; and how far the robots moved in each state (mm per period)."""
+    from swarm_bullet.worlds.bullet_engine import p
+
+    asleep = p.ACTIVATION_STATE_ENABLE_SLEEPING | p.ACTIVATION_STATE_SLEEP
+    awake = p.ACTIVATION_STATE_WAKE_UP | p.ACTIVATION_STATE_DISABLE_SLEEPING
+    world = BulletWorld(robot_profile(profile), dt=0.1, robots_per_client=0)
+    res: dict = {"awake": [], "asleep": [], "awake_moved_mm": [], "asleep_moved_mm": []}
+    try:
+        world.reset(grid(n, 1.0), np.zeros(n))
+        zero = np.zeros(n)
+        for _ in range(10):                      # settle: a robot still moving wakes at once
+            world.step_wheels(zero, zero)
+        for _ in range(max(1, repeat)):
+            for mode, state in (("awake", awake), ("asleep", asleep)):
+                for b in world._body_list:
+                    p.changeDynamics(b, -1, activationState=state, physicsClientId=world.client)
+                x0, c0 = world.positions, time.process_time()
+                for _ in range(periods):
+                    world.step_wheels(zero, zero)
+                res[mode].append(1e6 * (time.process_time() - c0) / (periods * world.substeps * n))
+                res[mode + "_moved_mm"].append(1e3 * float(np.abs(world.positions - x0).max()) / periods)
+    finally:
+        world.close()
+    out = {k: float(np.median(v)) for k, v in res.items()}
+    print(f"{n} robots at rest: us per robot and physics step awake {out['awake']:.2f}, asleep {out['asleep']:.2f} "
+          f"(x{out['awake'] / out['asleep']:.1f}); largest move per period {out['awake_moved_mm']:.4f} mm awake, "
+          f"{out['asleep_moved_mm']:.4f} mm asleep")
+    return {"n": n, **out}
 
 
 def versus_speed(ns, timeouts, repeat, options, versus) -> list[dict]:
@@ -399,6 +509,14 @@ def other_mode(args, options: dict, versus: dict) -> int:
         row = step_order(clients, robots, 1 if args.quick else max(3, args.repeat))
         print(json.dumps({"benchmark": "physics_speed", "mode": "step_order", **row}))
         return 0
+    if args.at_rest:
+        quick = args.quick and args.n == [10, 50, 200, 350]
+        ns = [20] if quick else args.n
+        rows = at_rest(ns, args.shapes, 3.0 if quick else args.timeouts[1], options)
+        cost = sleep_cost(20 if quick else 50, 5 if quick else 30, 1 if quick else max(3, args.repeat))
+        print(json.dumps({"benchmark": "physics_speed", "mode": "at_rest", "options": options, "at_rest": rows,
+                          "sleep_cost": cost}))
+        return 0
     if args.loading:
         ns = [10, 100] if args.quick and args.n == [10, 50, 200, 350] else args.n
         rows = loading(ns, args.profile, options, args.repeat)
@@ -445,6 +563,9 @@ def make_parser() -> argparse.ArgumentParser:
                     help="cost of stepping independent clients client by client against round-robin")
     ap.add_argument("--loading", action="store_true",
                     help="time making a world and loading n robots (CPU ms per robot), fresh and again")
+    ap.add_argument("--at-rest", action="store_true",
+                    help="robot-time at rest in formation runs (to --timeouts' T2 or M2), and a sleeping robot's cost")
+    ap.add_argument("--shapes", nargs="*", default=["star"], help="with --at-rest: the shapes")
     ap.add_argument("--versus", action="append", default=[], metavar="KEY=VALUE",
                     help="with --formation: A/B of this tree's options, B adds these (e.g. workers=2)")
     ap.add_argument("--baseline", metavar="DIR",
@@ -455,7 +576,7 @@ def make_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
     options, versus = key_values(args.set), key_values(args.versus)
-    if args.step_order or args.loading or args.formation:
+    if args.step_order or args.loading or args.formation or args.at_rest:
         # --physics-hz and --iterations, when not the defaults, set this tree's world there too
         for key, value, default in (("physics_hz", args.physics_hz, 100.0),
                                     ("solver_iterations", args.iterations, 10)):
