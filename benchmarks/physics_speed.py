@@ -57,6 +57,7 @@ import os
 import sys
 import time
 from contextlib import contextmanager
+from itertools import product
 from pathlib import Path
 
 import numpy as np
@@ -314,8 +315,10 @@ def _percents(fractions: dict) -> str:
     return " / ".join("-" if v is None else f"{100 * v:.1f}%" for v in fractions.values())
 
 
-def at_rest(ns, shapes, timeout: float, options: dict, below=(0.001, 0.003, 0.01), near: float = 0.02) -> list[dict]:
-    """How much of a formation run's robot-time could sleep: the fraction of robot control periods
+def at_rest(ns, shapes, timeout: float, options: dict, seeds: int = 1, below=(0.001, 0.003, 0.01),
+            near: float = 0.02) -> list[dict]:
+    """How much of a formation run's robot-time could sleep (seeds 0 .. `seeds` - 1 of each shape and
+    n): the fraction of robot control periods
     whose wheel rim speeds sent and read back (`rim_speeds`) are both below each of `below` (m/s),
     over the whole run and its second half, and among the robots within `near` of a target; the
     median rim speed sent to those."""
@@ -323,30 +326,29 @@ def at_rest(ns, shapes, timeout: float, options: dict, below=(0.001, 0.003, 0.01
 
     rows = []
     print(f"robot-time at rest (rim speeds sent and read back both below {', '.join(f'{1e3 * b:g}' for b in below)} mm/s)")
-    for shape in shapes:
-        for n in ns:
-            sc, run, world_cls = formation_scenario(n, timeout, shape=shape, options=options)
-            with rim_speeds(world_cls) as rec:
-                summary, recording = run(sc, progress=False)
-            st = summary["stages"][0]
-            dist = cKDTree(recording.targets[0]).query(np.array(rec["pos"]))[0]
-            sent, read = np.array(rec["sent"]), np.array(rec["read"])
-            late = np.arange(len(sent)) >= len(sent) // 2
-            on = dist < near
-            rest = {b: (sent < b) & (read < b) for b in below}
-            row = {"shape": shape, "n": n, "m2_s": st["convergence_time_s"], "contacts": st["robot_contacts"],
-                   "near_fraction": float(on.mean()), "near_fraction_second_half": float(on[late].mean()),
-                   "near_median_sent_m_s": float(np.median(sent[on])) if on.any() else None,
-                   "rest_fraction": {f"{b:g}": float(r.mean()) for b, r in rest.items()},
-                   "rest_fraction_second_half": {f"{b:g}": float(r[late].mean()) for b, r in rest.items()},
-                   "rest_fraction_near": {f"{b:g}": float(r[on].mean()) if on.any() else None for b, r in rest.items()}}
-            print(f"{shape} n = {n}: M2 {row['m2_s']} s, {row['contacts']} contacts; at rest: whole run "
-                  f"{_percents(row['rest_fraction'])}, second half {_percents(row['rest_fraction_second_half'])}; within "
-                  f"{100 * near:g} cm of a target {100 * row['near_fraction']:.0f}% of robot-time "
-                  f"({100 * row['near_fraction_second_half']:.0f}% in the second half), of which at rest "
-                  f"{_percents(row['rest_fraction_near'])}, median rim speed sent {row['near_median_sent_m_s'] or 0:.3f} m/s",
-                  flush=True)
-            rows.append(row)
+    for shape, n, seed in product(shapes, ns, range(max(1, seeds))):
+        sc, run, world_cls = formation_scenario(n, timeout, shape=shape, seed=seed, options=options)
+        with rim_speeds(world_cls) as rec:
+            summary, recording = run(sc, progress=False)
+        st = summary["stages"][0]
+        dist = cKDTree(recording.targets[0]).query(np.array(rec["pos"]))[0]
+        sent, read = np.array(rec["sent"]), np.array(rec["read"])
+        late = np.arange(len(sent)) >= len(sent) // 2
+        on = dist < near
+        rest = {b: (sent < b) & (read < b) for b in below}
+        row = {"shape": shape, "n": n, "seed": seed, "m2_s": st["convergence_time_s"], "contacts": st["robot_contacts"],
+               "near_fraction": float(on.mean()), "near_fraction_second_half": float(on[late].mean()),
+               "near_median_sent_m_s": float(np.median(sent[on])) if on.any() else None,
+               "rest_fraction": {f"{b:g}": float(r.mean()) for b, r in rest.items()},
+               "rest_fraction_second_half": {f"{b:g}": float(r[late].mean()) for b, r in rest.items()},
+               "rest_fraction_near": {f"{b:g}": float(r[on].mean()) if on.any() else None for b, r in rest.items()}}
+        print(f"{shape} n = {n} seed {seed}: M2 {row['m2_s']} s, {row['contacts']} contacts; at rest: whole run "
+              f"{_percents(row['rest_fraction'])}, second half {_percents(row['rest_fraction_second_half'])}; within "
+              f"{100 * near:g} cm of a target {100 * row['near_fraction']:.0f}% of robot-time "
+              f"({100 * row['near_fraction_second_half']:.0f}% in the second half), of which at rest "
+              f"{_percents(row['rest_fraction_near'])}, median rim speed sent {row['near_median_sent_m_s'] or 0:.3f} m/s",
+              flush=True)
+        rows.append(row)
     return rows
 
 
@@ -512,7 +514,7 @@ def other_mode(args, options: dict, versus: dict) -> int:
     if args.at_rest:
         quick = args.quick and args.n == [10, 50, 200, 350]
         ns = [20] if quick else args.n
-        rows = at_rest(ns, args.shapes, 3.0 if quick else args.timeouts[1], options)
+        rows = at_rest(ns, args.shapes, 3.0 if quick else args.timeouts[1], options, args.seeds)
         cost = sleep_cost(20 if quick else 50, 5 if quick else 30, 1 if quick else max(3, args.repeat))
         print(json.dumps({"benchmark": "physics_speed", "mode": "at_rest", "options": options, "at_rest": rows,
                           "sleep_cost": cost}))
@@ -566,6 +568,7 @@ def make_parser() -> argparse.ArgumentParser:
     ap.add_argument("--at-rest", action="store_true",
                     help="robot-time at rest in formation runs (to --timeouts' T2 or M2), and a sleeping robot's cost")
     ap.add_argument("--shapes", nargs="*", default=["star"], help="with --at-rest: the shapes")
+    ap.add_argument("--seeds", type=int, default=1, help="with --at-rest: seeds 0 .. SEEDS - 1")
     ap.add_argument("--versus", action="append", default=[], metavar="KEY=VALUE",
                     help="with --formation: A/B of this tree's options, B adds these (e.g. workers=2)")
     ap.add_argument("--baseline", metavar="DIR",
