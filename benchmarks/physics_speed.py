@@ -317,8 +317,8 @@ def _percents(fractions: dict) -> str:
 
 def at_rest(ns, shapes, timeout: float, options: dict, seeds: int = 1, below=(0.001, 0.003, 0.01),
             near: float = 0.02) -> list[dict]:
-    """How much of a formation run's robot-time could sleep (seeds 0 .. `seeds` - 1 of each shape and
-    n): the fraction of robot control periods
+    """How much of a formation run's robot-time before M2 could sleep (seeds 0 .. `seeds` - 1 of each
+    shape and n): the fraction of robot control periods
     whose wheel rim speeds sent and read back (`rim_speeds`) are both below each of `below` (m/s),
     over the whole run and its second half, and among the robots within `near` of a target; the
     median rim speed sent to those."""
@@ -331,8 +331,9 @@ def at_rest(ns, shapes, timeout: float, options: dict, seeds: int = 1, below=(0.
         with rim_speeds(world_cls) as rec:
             summary, recording = run(sc, progress=False)
         st = summary["stages"][0]
-        dist = cKDTree(recording.targets[0]).query(np.array(rec["pos"]))[0]
-        sent, read = np.array(rec["sent"]), np.array(rec["read"])
+        keep = len(rec["sent"]) - (1 if st["converged"] else 0)    # not the stop command held after M2
+        dist = cKDTree(recording.targets[0]).query(np.array(rec["pos"][:keep]))[0]
+        sent, read = np.array(rec["sent"][:keep]), np.array(rec["read"][:keep])
         late = np.arange(len(sent)) >= len(sent) // 2
         on = dist < near
         rest = {b: (sent < b) & (read < b) for b in below}
