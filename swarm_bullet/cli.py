@@ -189,7 +189,12 @@ def _print_summary(summary: dict, out: Path) -> None:
               + f" (bound {st['lower_bound_s']:.1f} s), final M1 {100 * st['final_m1']:.2f}%, "
               f"min distance {st['min_pair_distance_m']:.3f} m{contacts}")
     print(f"{'converged' if summary['converged'] else 'NOT converged'}; simulated {summary['sim_time_s']:.1f} s "
-          f"in {summary['wall_time_s']:.1f} s wall; results in {out}/")
+          f"in {_seconds(summary['wall_time_s'])} s wall; results in {out}/")
+
+
+def _seconds(value: float) -> str:
+    """A duration to one decimal, or two below 1 s (a quick run reads 0.04 s, not 0.0 s)."""
+    return f"{value:.1f}" if value >= 1 else f"{value:.2f}"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -213,7 +218,11 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
         p.set_defaults(func=func)
     p = sub.add_parser("run", help="run a scenario file and write its results")
-    p.add_argument("scenario", metavar="SCENARIO", help="a scenario .toml file, or the name of a shipped scenario")
+    from .scenario import shipped_names
+
+    scenarios, sweeps = shipped_names()
+    p.add_argument("scenario", metavar="SCENARIO",
+                   help=f"a scenario .toml file, or the name of a shipped one ({', '.join(scenarios)})")
     p.add_argument("--out", required=True, type=_out, help="output folder (new or empty; see --force)")
     p.add_argument("--force", action="store_true", help="replace --out's old contents whole if it is not empty")
     p.add_argument("--seed", type=_seed, default=None, help="override the scenario's seed (an integer >= 0)")
@@ -231,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("sweep", help="run a grid of trials (controllers x shapes x n x seeds) in parallel")
-    p.add_argument("sweep", metavar="SWEEP", help="a sweep .toml file, or the name of a shipped one (fig5c, fig6)")
+    p.add_argument("sweep", metavar="SWEEP", help=f"a sweep .toml file, or the name of a shipped one ({', '.join(sweeps)})")
     p.add_argument("--out", required=True, type=_out,
                    help="output folder (trials.csv, series/, figures); a rerun resumes")
     p.add_argument("--force", action="store_true", help="start afresh: replace --out's old contents whole")

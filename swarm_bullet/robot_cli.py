@@ -66,7 +66,10 @@ def robot_entry(spec: str) -> str | dict:
     if not spec.endswith((".urdf", ".xacro")):
         raise InputError(f"robot {spec!r}: expected a profile name ({', '.join(sorted(ROBOT_PROFILES))}) or a "
                          ".urdf or .urdf.xacro file")
-    return {"urdf": str(Path(spec).resolve())}
+    path = Path(spec).expanduser().resolve()
+    if not path.is_file():
+        raise InputError(f"robot {spec!r}: no such file ({path})")
+    return {"urdf": str(path)}
 
 
 def description_of(profile: RobotProfile):

@@ -202,6 +202,11 @@ def parse_robot(value: Any, src: str) -> RobotProfile:
             raise InputError(f"{src}: robot.urdf is required in a [robot] table (the robot's .urdf or "
                              f".urdf.xacro file), or give robot a profile name, one of {sorted(ROBOT_PROFILES)}")
         table = build(RobotTable, value, src=src, where="robot.")
+        urdf = Path(table.urdf).expanduser()
+        urdf = urdf if urdf.is_absolute() else Path(src).parent / urdf
+        if not urdf.is_file():
+            raise InputError(f"{src}: robot.urdf = {table.urdf!r}: no such file ({urdf.resolve()}); a relative "
+                             "path is taken from the scenario file's folder")
         return profile_from_table(table, Path(src).parent)
     if not isinstance(value, str):
         raise InputError(f"{src}: robot must be a profile name, one of {sorted(ROBOT_PROFILES)}, or a "

@@ -12,8 +12,8 @@ against swarm_bullet.budgets before any work: robots, targets, stages, control p
 
     name = "star-200"
     seed = 7
-    world = "kinematic"          # "kinematic" | "bullet"
-    robot = "paper-sim"          # robot profile (swarm_bullet.robots)
+    world = "kinematic"          # "kinematic" | "unicycle" | "bullet"
+    robot = "paper-sim"          # robot profile (swarm_bullet.robots), or a [robot] table with a urdf
     controller = "meanshift"
     preset = "paper-sim"         # controller parameter preset
     dt = 0.1                     # control period, s
@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +46,7 @@ from .data import data_dir
 from .errors import InputError
 from .faults import MIN_COMM_SPACINGS, Faults, parse_faults
 from .placement import PLACEMENTS
-from .robots import RobotProfile, avoidance_range, check_spacing, parse_robot
+from .robots import RobotProfile, RobotTable, avoidance_range, check_spacing, parse_robot
 from .validation import Rule, build, check_value, rule
 from .worlds import WORLDS as WORLD_REGISTRY
 from .worlds import parse_world_options
@@ -153,8 +153,50 @@ def _check_frames(n: int, stages: tuple[Stage, ...], dt: float, record_every: fl
     check_budget("max_recorded_values", n * frames, f"{src}: swarm.n x recorded frames (timeout / record_every)")
 
 
+#: the top-level keys that hold one value; written after a [table] header, TOML puts them in that table
+TOP_LEVEL_VALUES = ("name", "seed", "world", "robot", "controller", "preset", "dt", "record_every")
+
+
+def _table_fields(data: dict[str, Any]) -> dict[str, set[str]]:
+    """The keys each table of a scenario accepts ([params]: the named controller's, if it is one)."""
+    classes = {"swarm": Swarm, "stages": Stage, "faults": Faults, "robot": RobotTable,
+               **{world: WORLD_REGISTRY[world].options for world in WORLDS}}
+    controller = data.get("controller", "meanshift")
+    if isinstance(controller, str) and controller in CONTROLLERS:
+        classes["params"] = CONTROLLERS[controller].params_type
+    return {table: {f.name for f in fields(cls)} for table, cls in classes.items()}
+
+
+def check_not_a_sweep(data: dict[str, Any], src: str) -> None:
+    """A sweep file given where a scenario is expected: say which command runs it."""
+    if isinstance(data, dict) and ("grid" in data or "base" in data) and "swarm" not in data:
+        raise InputError(f"{src}: this is a sweep file (it has base and [grid]), not a scenario; "
+                         f"run it with `swarm-bullet sweep {src} --out DIR`")
+
+
+def _check_misplaced_keys(data: dict[str, Any], src: str) -> None:
+    """Refuse a top-level key written below a [table] header (TOML then reads it as that table's key),
+    with the fix; a key the table itself accepts is left alone."""
+    accepted = _table_fields(data)
+    for table, allowed in accepted.items():
+        entries = data.get(table)
+        entries = entries if isinstance(entries, list) else [entries]
+        for idx, entry in enumerate(entries):
+            if not isinstance(entry, dict):
+                continue
+            for key in entry:
+                if key in TOP_LEVEL_VALUES and key not in allowed:
+                    where = f"stages[{idx}]" if table == "stages" else table
+                    header = "[[stages]]" if table == "stages" else f"[{table}]"
+                    raise InputError(
+                        f"{src}: {where}.{key}: {key!r} is a top-level key, but it comes after a {header} header, "
+                        f"so TOML puts it in that table; move `{key} = ...` above the first table of the file")
+
+
 def parse_scenario(data: dict[str, Any], src: str = "<scenario>") -> Scenario:
     """Validate a scenario table (as from tomllib) and return a Scenario; InputError names file and key."""
+    check_not_a_sweep(data, src)
+    _check_misplaced_keys(data, src)
     top = build(ScenarioFile, data, src=src)
     if top.swarm is None:
         raise InputError(f"{src}: [swarm] with n (the number of robots) is required")
@@ -238,8 +280,21 @@ def resolve_scenario_path(path: str | Path) -> Path:
     for name in (str(path), f"{path}.toml"):
         if (shipped / name).is_file():
             return shipped / name
-    names = sorted(p.name for p in shipped.glob("*.toml"))
-    raise InputError(f"scenario {str(path)!r} not found (not a file, not a shipped scenario: {', '.join(names)})")
+    scenarios, sweeps = shipped_names()
+    raise InputError(f"scenario {str(path)!r} not found (not a file, not a shipped name; shipped scenarios: "
+                     f"{', '.join(scenarios)}; shipped sweeps: {', '.join(sweeps)})")
+
+
+def shipped_names() -> tuple[list[str], list[str]]:
+    """The names (without .toml) of the shipped scenarios and of the shipped sweeps (files with a [grid])."""
+    scenarios, sweeps = [], []
+    for path in sorted(data_dir("scenarios").glob("*.toml")):
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            continue
+        (sweeps if "grid" in data else scenarios).append(path.stem)
+    return scenarios, sweeps
 
 
 def read_toml(path: str | Path) -> tuple[Path, dict[str, Any]]:

@@ -189,6 +189,9 @@ def load_sweep(path: str | Path) -> Sweep:
 
     src = str(path)
     resolved, data = read_toml(path)
+    if ("swarm" in data or "stages" in data) and "grid" not in data:
+        raise InputError(f"{src}: this is a scenario file, not a sweep; run it with `swarm-bullet run {src} --out DIR`, "
+                         f"or sweep it from a file with base = {resolved.name!r} and a [grid] table")
     check_keys("", data, {"base", "grid"}, src)
     if "base" not in data or not isinstance(data["base"], str):
         raise InputError(f"{src}: base must name a scenario file (relative to the sweep file) or a shipped scenario")

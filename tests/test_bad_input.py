@@ -82,6 +82,12 @@ SCENARIO_CASES = [
     ("no stages", GOOD.split("[[stages]]")[0], "at least one [[stages]]"),
     ("no swarm", GOOD.replace("[swarm]\nn = 10\n", ""), "[swarm] with n"),
     ("shape missing", _edit('shape = "star"\n', ""), "stages[0].shape is required"),
+    ("top-level key below [swarm]", _edit("n = 10", 'n = 10\ncontroller = "hungarian"'),
+     "swarm.controller: 'controller' is a top-level key, but it comes after a [swarm] header"),
+    ("top-level key below [[stages]]", GOOD + "dt = 0.05\n", "stages[0].dt: 'dt' is a top-level key"),
+    ("robot file missing", _edit('world = "kinematic"', 'world = "kinematic"\nrobot = {urdf = "gone.urdf"}'),
+     "bad.toml: robot.urdf = 'gone.urdf': no such file"),
+    ("a sweep run as a scenario", 'base = "small_star"\n[grid]\nn = [10]\n', "this is a sweep file"),
 ]
 
 
@@ -151,6 +157,9 @@ CLI_CASES = [
     ("run empty out", ["run", "small_star", "--out", " "], "--out must name"),
     ("negative --seed", ["run", "small_star", "--out", "o", "--seed", "-1"], "expected an integer >= 0"),
     ("unknown scenario", ["run", "nosuch.toml", "--out", "o"], "not found"),
+    ("a shipped sweep run as a scenario", ["run", "fig5c", "--out", "o"], "run it with `swarm-bullet sweep fig5c"),
+    ("a scenario swept", ["sweep", "small_star", "--out", "o"], "run it with `swarm-bullet run small_star"),
+    ("demo robot file missing", ["demo", "ral", "--robot", "gone.urdf", "--out", "o"], "robot 'gone.urdf': no such file"),
     ("bad workers", ["sweep", "fig5c", "--out", "o", "--workers", "0"], "--workers: expected an integer >= 1"),
     ("unknown command", ["fly"], "invalid choice"),
     ("missing --out", ["run", "small_star"], "--out"),

@@ -96,6 +96,8 @@ def test_robot_entry_puts_a_robot_argument_into_a_scenario(tmp_path, monkeypatch
     assert sc.robot.description is not None and sc.robot.r_body == pytest.approx(sc.robot.description.r_body)
     with pytest.raises(InputError, match="expected a profile name"):
         robot_entry("turtlebot4")
+    with pytest.raises(InputError, match=r"robot 'none\.urdf': no such file"):   # named as the user gave it
+        robot_entry("none.urdf")
 
 
 def test_the_demo_takes_another_robot_and_widens_its_avoidance_range():

@@ -89,7 +89,7 @@ def test_wheel_speed_limit_sets_the_default_v_max(tmp_path):
     ({"urdf": "r.urdf", "wheel_joints": ["only_one"]}, "robot.wheel_joints must be two joint names"),
     ({"urdf": "r.urdf", "package_dirs": "src"}, "robot.package_dirs must be a list"),
     ({"urdf": "r.urdf", "xacro_args": {"a": [1]}}, "robot.xacro_args must be a table"),
-    ({"urdf": "missing.urdf"}, "missing.urdf: URDF not found"),
+    ({"urdf": "missing.urdf"}, "run.toml: robot.urdf = 'missing.urdf': no such file"),
     (3, "robot must be a profile name"),
     ("turtlebot4", "robot must be one of"),
 ])

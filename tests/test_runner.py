@@ -96,7 +96,9 @@ def test_bad_scenario_exits_2_without_output(tmp_path):
 
 def test_unknown_scenario_exits_2(tmp_path):
     res = _cli("run", "nope.toml", "--out", "out", cwd=tmp_path)
-    assert res.returncode == 2 and "not found" in res.stderr and "fig5_star.toml" in res.stderr
+    assert res.returncode == 2 and "not found" in res.stderr and "fig5_star" in res.stderr
+    scenarios, sweeps = res.stderr.split("shipped scenarios: ")[1].split("; shipped sweeps: ")
+    assert "small_star" in scenarios and "fig5c" not in scenarios and "fig5c" in sweeps     # each by its kind
 
 
 def _sideways_share(rec) -> np.ndarray:
