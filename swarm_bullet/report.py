@@ -101,6 +101,8 @@ def write_report(out_dir: str | Path) -> list[Path]:
 def _m1_figure(out: Path, rows: list[dict], controllers: list[str], ns: list[int]):
     """M1 over time, mean and 2-sigma band per controller, one panel per n (Fig. 6b)."""
     fig, axes = plt.subplots(1, max(1, len(ns)), figsize=(5 * max(1, len(ns)), 4), squeeze=False)
+    shapes = sorted({r["shape"] for r in rows})
+    pooled = shapes[0] if len(shapes) == 1 else f"{len(shapes)} shapes pooled"
     for ax, n in zip(axes[0], ns):
         for c in controllers:
             curves = [_series(out, r) for r in rows if r["controller"] == c and r["n"] == n]
@@ -112,9 +114,9 @@ def _m1_figure(out: Path, rows: list[dict], controllers: list[str], ns: list[int
             # after a trial ends (converged or timed out) its M1 stays at its last value
             stack = np.array([np.interp(grid, t, m) for t, m in curves]) * 100
             mean, std = stack.mean(axis=0), stack.std(axis=0)
-            line, = ax.plot(grid, mean, label=f"{c} ({len(curves)})")
+            line, = ax.plot(grid, mean, label=f"{c} ({len(curves)} trials)")
             ax.fill_between(grid, mean - 2 * std, np.minimum(mean + 2 * std, 100), color=line.get_color(), alpha=0.2)
-        ax.set_title(f"n = {n}")
+        ax.set_title(f"{pooled}, n = {n}: mean M1 ± 2σ")
         ax.set_xlabel("time (s)")
         ax.set_ylabel("convergence rate M1 (%)")
         ax.set_ylim(0, 102)
@@ -135,7 +137,7 @@ def _m2_figure(rows: list[dict], controllers: list[str], shapes: list[str], ns: 
             keep = [k for k, d in enumerate(data) if d]
             if keep:
                 bp = ax.boxplot([data[k] for k in keep], positions=pos[keep], widths=width * 0.9, patch_artist=True,
-                                manage_ticks=False)
+                                manage_ticks=False, medianprops={"color": "black"})
                 color = f"C{ci}"
                 for box in bp["boxes"]:
                     box.set_facecolor(color)
@@ -144,9 +146,9 @@ def _m2_figure(rows: list[dict], controllers: list[str], shapes: list[str], ns: 
         ax.set_xticks(np.arange(len(ns)), [str(n) for n in ns])
         ax.set_xlabel("number of robots n")
         ax.set_ylabel("convergence time M2 (s)")
-        ax.set_title(s)
+        ax.set_title(f"{s}: converged trials")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="best")
     return fig
 
 

@@ -322,3 +322,20 @@ def test_force_starts_a_sweep_afresh_and_resume_keeps_the_folder(tmp_path, capsy
     assert main(argv + ["--force"]) == 0
     assert not (out / "notes.txt").exists() and len(_rows(out)) == 1
     assert "1/1 trials" in capsys.readouterr().out
+
+
+def test_report_panels_say_what_they_pool_and_show_the_median(finished_sweep):
+    from swarm_bullet.report import _m1_figure, _m2_figure
+
+    rows = [dict(r, controller=r["variant"]) for r in read_trials(finished_sweep)]
+    m1 = _m1_figure(finished_sweep, rows, ["meanshift"], [10, 12])
+    assert [ax.get_title() for ax in m1.axes] == ["2 shapes pooled, n = 10: mean M1 ± 2σ",
+                                                  "2 shapes pooled, n = 12: mean M1 ± 2σ"]
+    assert m1.axes[0].get_legend().get_texts()[0].get_text() == "meanshift (2 trials)"
+    m2 = _m2_figure(rows, ["meanshift"], ["dna", "star"], [10, 12])
+    assert [ax.get_title() for ax in m2.axes] == ["dna: converged trials", "star: converged trials"]
+    import matplotlib
+
+    default = matplotlib.rcParams["boxplot.medianprops.color"]        # C1: invisible on the second box
+    colours = {line.get_color() for ax in m2.axes for line in ax.lines}
+    assert default not in colours and "black" in colours
