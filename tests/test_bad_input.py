@@ -220,3 +220,11 @@ def test_the_real_command_line(tmp_path, args, fragment):
     assert res.returncode == 2, res.stderr
     assert res.stderr.count("\n") == 1 and res.stderr.startswith("error: ") and fragment in res.stderr
     assert res.stdout == "" and not (tmp_path / "out").exists()
+
+
+def test_gui_without_a_display_is_an_error_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    for argv in (["demo", "ral", "--out", "o", "--gui"], ["run", "ral", "--out", "o", "--gui"]):
+        status, _, err = _main(argv, capsys)
+        assert_clean_failure(status, err, "gui=True needs a display", tmp_path / "o")

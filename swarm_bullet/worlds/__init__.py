@@ -59,7 +59,7 @@ def _make_unicycle(cls, scenario, options, dt, gui):
 
 def _make_bullet(cls, scenario, options, dt, gui):
     kw = asdict(options)
-    gui = gui or bool(kw.pop("gui", False))
+    gui = bool(kw.pop("gui")) or gui              # popped whatever `gui` is: the class takes it once
     if kw["k_omega"] is None and dt != scenario.dt:       # the gain is tuned for the control period
         kw["k_omega"] = default_k_omega(scenario.robot.v_max, scenario.dt)
     return cls(scenario.robot, dt, gui=gui, seed=scenario.seed, actuator_noise=scenario.faults.actuator_noise, **kw)
