@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .outputs import atomic_file, check_out_dir, check_out_file, out_path
+from .outputs import atomic_file, check_out_dir, check_out_file, image_formats, out_argument
 from .robot_cli import add_robot_commands
 
 
@@ -42,13 +42,6 @@ _positive_int = _int_at_least(1)
 _seed = _int_at_least(0)
 
 
-def _out(text: str):
-    try:
-        return out_path(text)
-    except InputError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -57,21 +50,6 @@ def _positive_float(text: str) -> float:
     if not np.isfinite(value) or value <= 0:
         raise argparse.ArgumentTypeError(f"expected a number > 0, got {text}")
     return value
-
-
-def _image_formats() -> dict[str, str]:
-    """What `shapes show` can write: matplotlib's formats ('pgf' only where its TeX is installed)."""
-    import shutil
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.backend_bases import FigureCanvasBase
-
-    formats = dict(FigureCanvasBase.get_supported_filetypes())
-    if shutil.which(matplotlib.rcParams["pgf.texsystem"]) is None:
-        formats.pop("pgf", None)
-    return formats
 
 
 def _shape_for(args):
@@ -99,7 +77,7 @@ def _cmd_shapes_export(args) -> None:
 def _cmd_shapes_show(args) -> None:
     from .plots import plot_shape
 
-    check_out_file(args.out, args.force, _image_formats())
+    check_out_file(args.out, args.force, image_formats())
     shape = _shape_for(args)
     with atomic_file(args.out) as tmp:
         plot_shape(shape, tmp)
@@ -213,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("shape", metavar="SHAPE", help="a built-in name, text:STRING, or a .png/.jpg/.svg/.json/.csv path")
         p.add_argument("--n", type=_positive_int, required=True, help="number of targets (robots)")
         p.add_argument("--spacing", type=_positive_float, default=1.0, help="minimum target spacing l in m (default 1.0)")
-        p.add_argument("--out", required=True, type=_out,
+        p.add_argument("--out", required=True, type=out_argument,
                        help=f"output file ({'its suffix sets the format, e.g. ' if name == 'show' else ''}.{suffix})")
         p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
         p.set_defaults(func=func)
@@ -223,7 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
     scenarios, sweeps = shipped_names()
     p.add_argument("scenario", metavar="SCENARIO",
                    help=f"a scenario .toml file, or the name of a shipped one ({', '.join(scenarios)})")
-    p.add_argument("--out", required=True, type=_out, help="output folder (new or empty; see --force)")
+    p.add_argument("--out", required=True, type=out_argument, help="output folder (new or empty; see --force)")
     p.add_argument("--force", action="store_true", help="replace --out's old contents whole if it is not empty")
     p.add_argument("--seed", type=_seed, default=None, help="override the scenario's seed (an integer >= 0)")
     p.add_argument("--gui", action="store_true", help="open pybullet's GUI (bullet world, needs a display)")
@@ -231,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="run a demo: 'ral' = 10 TurtleBot3-like robots form R, then A, then L (pybullet)")
     p.add_argument("demo", choices=sorted(DEMOS), help="which demo")
-    p.add_argument("--out", required=True, type=_out, help="output folder (summary, plots, run.gif)")
+    p.add_argument("--out", required=True, type=out_argument, help="output folder (summary, plots, run.gif)")
     p.add_argument("--force", action="store_true", help="replace --out's old contents whole if it is not empty")
     p.add_argument("--seed", type=_seed, default=None, help="random seed for the start positions (default 0)")
     p.add_argument("--gui", action="store_true", help="open pybullet's GUI (needs a display)")
@@ -241,7 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep", help="run a grid of trials (controllers x shapes x n x seeds) in parallel")
     p.add_argument("sweep", metavar="SWEEP", help=f"a sweep .toml file, or the name of a shipped one ({', '.join(sweeps)})")
-    p.add_argument("--out", required=True, type=_out,
+    p.add_argument("--out", required=True, type=out_argument,
                    help="output folder (trials.csv, series/, figures); a rerun resumes")
     p.add_argument("--force", action="store_true", help="start afresh: replace --out's old contents whole")
     p.add_argument("--workers", type=_positive_int, default=None, help="local worker processes (default: all cores)")
@@ -250,7 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("report", help="draw a sweep's figures and table from DIR/trials.csv")
-    p.add_argument("out", metavar="DIR", type=_out, help="a sweep's output folder")
+    p.add_argument("out", metavar="DIR", type=out_argument, help="a sweep's output folder")
     p.set_defaults(func=_cmd_report)
 
     add_robot_commands(sub)

@@ -46,6 +46,16 @@ def out_path(text: str) -> Path:
     return Path(text)
 
 
+def out_argument(text: str) -> Path:
+    """`out_path` as an argparse type: a refusal is a usage error of the --out argument."""
+    import argparse
+
+    try:
+        return out_path(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def check_out_dir(path: Path, force: bool, *, resumable: str | None = None) -> bool:
     """Check an output folder before any work; returns True if it exists and will be replaced (--force).
 
@@ -84,6 +94,21 @@ def check_out_file(path: Path, force: bool, formats: dict[str, str] | None = Non
     if path.exists() and not force:
         raise InputError(f"--out {path}: exists; give another name, or --force to overwrite it")
     check_writable_parent(path)
+
+
+def image_formats() -> dict[str, str]:
+    """What `shapes show` can write: matplotlib's formats ('pgf' only where its TeX is installed)."""
+    import shutil
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = dict(FigureCanvasBase.get_supported_filetypes())
+    if shutil.which(matplotlib.rcParams["pgf.texsystem"]) is None:
+        formats.pop("pgf", None)
+    return formats
 
 
 @contextmanager

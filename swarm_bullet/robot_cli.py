@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
+from .outputs import out_argument
 from .robots import (
     ROBOT_PROFILES,
     RobotProfile,
@@ -139,7 +140,7 @@ def plot_footprint(profile: RobotProfile, path: Path) -> None:
     ax.set_title(f"{profile.name}: collision footprint from above", fontsize=10)
     ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120, format="png")
+    fig.savefig(path, dpi=120)                    # the suffix sets the format
     plt.close(fig)
 
 
@@ -172,10 +173,14 @@ def check_tracking(profile: RobotProfile) -> list[dict]:
 
 
 def _cmd_show(args) -> None:
-    from .outputs import atomic_file
+    from .outputs import atomic_file, check_out_file, image_formats
 
+    if args.out is not None:
+        check_out_file(args.out, args.force, image_formats())        # before the robot is loaded
     profile = load_robot(args.robot, args.xacro_arg, args.package_dir, args.wheel_joints)
     out = args.out or Path(f"{profile.name}-footprint.png")
+    if args.out is None:
+        check_out_file(out, args.force)
     text = show_text(profile)
     with atomic_file(out) as tmp:
         plot_footprint(profile, tmp)
@@ -214,7 +219,9 @@ def add_robot_commands(subparsers) -> None:
     sub = robot.add_subparsers(dest="robot_command", required=True, metavar="ACTION")
     p = sub.add_parser("show", help="print the robot's geometry and limits; draw its footprint (PNG)")
     _add_robot_argument(p)
-    p.add_argument("--out", type=Path, default=None, help="the PNG to write (default NAME-footprint.png)")
+    p.add_argument("--out", type=out_argument, default=None,
+                   help="the figure to write, its suffix sets the format (default NAME-footprint.png)")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=_cmd_show)
     p = sub.add_parser("check", help="drive the robot in the bullet world; exit 1 if tracking is off > 10%%")
     _add_robot_argument(p)

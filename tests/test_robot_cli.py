@@ -30,6 +30,25 @@ def test_show_prints_geometry_and_writes_the_footprint(tmp_path, capsys):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_show_keeps_an_existing_figure_without_force_and_takes_the_suffix_as_format(tmp_path, capsys,
+                                                                                       monkeypatch):
+    from swarm_bullet.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["robot", "show", "paper-sim"]) == 0
+    default = tmp_path / "paper-sim-footprint.png"
+    before = default.read_bytes()
+    capsys.readouterr()
+    assert main(["robot", "show", "paper-sim"]) == 2                     # the default name is taken
+    assert "--force to overwrite" in capsys.readouterr().err and default.read_bytes() == before
+    assert main(["robot", "show", "paper-sim", "--force"]) == 0
+    assert main(["robot", "show", "paper-sim", "--out", "fp.svg"]) == 0
+    assert (tmp_path / "fp.svg").read_text().startswith("<?xml")
+    assert main(["robot", "show", "paper-sim", "--out", "fp.xyz"]) == 2
+    assert ".xyz is not one matplotlib writes" in capsys.readouterr().err
+    assert not (tmp_path / "fp.xyz").exists()
+
+
 def test_show_a_xacro_file_with_arguments(tmp_path, capsys):
     urdf = write_package(tmp_path / "ws", wheels="stl")
     out = tmp_path / "mine.png"
