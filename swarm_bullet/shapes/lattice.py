@@ -142,7 +142,8 @@ def _fit_scale(lat: Lattice, n: int, s0: float, apart: float | None = None):
     """
     cache = {}
 
-    def f(s):
+    def points_at(s):
+        """The lattice points the largest connected part holds at scale s (cached)."""
         if s not in cache:
             lat.check_cells(s, n)
             cache[s] = lat.count(s)
@@ -150,7 +151,7 @@ def _fit_scale(lat: Lattice, n: int, s0: float, apart: float | None = None):
 
     lo, hi = s0 * 0.7, s0 * 1.4
     for _ in range(80):
-        if f(hi) >= n:
+        if points_at(hi) >= n:
             break
         if apart is not None and cache[hi][1] >= 4 * n / (1 - apart):
             return hi, cache[hi]
@@ -158,14 +159,14 @@ def _fit_scale(lat: Lattice, n: int, s0: float, apart: float | None = None):
     else:
         raise InputError(f"could not fit {n} targets into {lat.what} (is it empty?)")
     for _ in range(80):
-        if f(lo) < n or lo < 1e-12:
+        if points_at(lo) < n or lo < 1e-12:
             break
         hi, lo = lo, lo * 0.6
     for _ in range(60):
-        if f(hi) == n or (hi - lo) <= 1e-10 * hi:
+        if points_at(hi) == n or (hi - lo) <= 1e-10 * hi:
             break
         mid = 0.5 * (lo + hi)
-        if f(mid) >= n:
+        if points_at(mid) >= n:
             hi = mid
         else:
             lo = mid
@@ -264,6 +265,9 @@ def best_phase(pieces, n: int, spacing: float, what: str = "shape", apart: float
 
 
 def region_targets(geom, n: int, spacing: float, allow_drop: bool, what: str):
+    """(targets (n, 2), outline rings) of a region: n points of the square lattice of `spacing`
+    inside it, scaled to fit; `allow_drop` (built-ins) lets it lose more than _MAX_DROP of its
+    points to separate parts; `what` names the source in messages."""
     geom = _clean_region(geom, what)
     # work in a frame centred on the bounding box
     x0, y0, x1, y1 = geom.bounds

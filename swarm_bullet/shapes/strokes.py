@@ -93,7 +93,8 @@ def _lloyd(samples: np.ndarray, centres: np.ndarray, iters: int = 150) -> np.nda
     return centres
 
 
-def _fps(samples: np.ndarray, k: int, start: int) -> np.ndarray:
+def _farthest_points(samples: np.ndarray, k: int, start: int) -> np.ndarray:
+    """k of the samples, from `start` on, each the farthest from those already chosen."""
     idx = [start]
     d = np.linalg.norm(samples - samples[start], axis=1)
     for _ in range(k - 1):
@@ -132,7 +133,7 @@ def stroke_points(sk: Skeleton, k: int):
     best = None
     for q in range(starts):
         i0 = int(order[int(round(q * (len(s) - 1) / max(starts - 1, 1)))])
-        c = _lloyd(s, _fps(s, k, i0))
+        c = _lloyd(s, _farthest_points(s, k, i0))
         dmin, mst = spread(c)
         if dmin <= 0:
             continue
