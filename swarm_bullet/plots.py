@@ -43,7 +43,8 @@ def plot_shape(shape, path: str | Path) -> None:
 
 
 def plot_trajectories(rec, summary: dict, path: str | Path) -> None:
-    """Fig. 5(a) / 7(c): per stage, the targets, where robots started, their paths and final positions."""
+    """Fig. 5(a) / 7(c): per stage, the targets, where robots started, their paths and final positions
+    (robots failed by the stage's end as black crosses)."""
     stages = sorted(set(rec.stages))
     fig, axes = plt.subplots(1, len(stages), figsize=(5.5 * len(stages), 5.5), squeeze=False)
     stage_of = np.asarray(rec.stages)
@@ -58,7 +59,11 @@ def plot_trajectories(rec, summary: dict, path: str | Path) -> None:
         for i in range(path_xy.shape[1]):
             ax.plot(path_xy[:, i, 0], path_xy[:, i, 1], color="tab:orange", lw=0.5, alpha=0.6, zorder=3)
         ax.scatter(path_xy[0, :, 0], path_xy[0, :, 1], s=10, color="0.5", zorder=4, label="start")
-        ax.scatter(path_xy[-1, :, 0], path_xy[-1, :, 1], s=14, color="tab:red", zorder=5, label="final")
+        failed = rec.failed[s] if s < len(rec.failed) else np.zeros(path_xy.shape[1], bool)
+        ax.scatter(path_xy[-1, ~failed, 0], path_xy[-1, ~failed, 1], s=14, color="tab:red", zorder=5, label="final")
+        if failed.any():
+            ax.scatter(path_xy[-1, failed, 0], path_xy[-1, failed, 1], s=30, marker="x", color="black", zorder=6,
+                       label=f"failed ({int(failed.sum())})")
         st = summary["stages"][s]
         m2 = st["convergence_time_s"]
         title = f"{st['shape']}: " + (f"M2 = {m2:.1f} s" if m2 is not None else "not converged")
@@ -67,6 +72,7 @@ def plot_trajectories(rec, summary: dict, path: str | Path) -> None:
         ax.set_xlabel("x (m)")
         if s == stages[0]:
             ax.set_ylabel("y (m)")
+        if s == stages[0] or failed.any():
             ax.legend(loc="upper right", fontsize=7)
     fig.suptitle(f"{summary['name']}: n = {summary['n']}, {summary['controller']}, {summary['world']} world, seed {summary['seed']}")
     fig.tight_layout()

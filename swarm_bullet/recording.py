@@ -26,6 +26,7 @@ class Recording:
     contacts: list[tuple[float, int, int, int]] = field(default_factory=list)  # t, stage, i, j
     targets: list[np.ndarray] = field(default_factory=list)           # per stage
     outlines: list[tuple] = field(default_factory=list)               # per stage
+    failed: list[np.ndarray] = field(default_factory=list)            # per stage: (n,) bool, failed by its end
 
     def frame(self, t: float, stage: int, positions: np.ndarray, headings: np.ndarray, targets: np.ndarray,
               target_tree, initial_cost: float, min_dist: float) -> None:
@@ -45,8 +46,9 @@ class Recording:
 
 
 def write_outputs(summary: dict, rec: Recording, out_dir: str | Path, *, gif: bool = False) -> None:
-    """Write summary.json, timeseries.csv, trajectory.npz, contacts.csv (worlds that sense contacts),
-    the plots, and run.gif."""
+    """Write summary.json, timeseries.csv, trajectory.npz (t, stage, positions, headings, and per stage
+    targets_S and failed_S: the robots failed by the stage's end), contacts.csv (worlds that sense
+    contacts), the plots, and run.gif."""
     from .plots import plot_convergence, plot_trajectories
 
     with atomic_dir(out_dir) as tmp:
@@ -65,6 +67,7 @@ def write_outputs(summary: dict, rec: Recording, out_dir: str | Path, *, gif: bo
             t=np.asarray(rec.times), stage=np.asarray(rec.stages, dtype=np.int16),
             positions=np.asarray(rec.positions), headings=np.asarray(rec.headings),
             **{f"targets_{i}": t for i, t in enumerate(rec.targets)},
+            **{f"failed_{i}": f for i, f in enumerate(rec.failed)},
         )
         plot_trajectories(rec, summary, tmp / "trajectories.png")
         plot_convergence(rec, summary, tmp / "convergence.png")

@@ -49,6 +49,16 @@ def test_run_writes_every_output(tmp_path):
     assert float(rows[-1]["m1"]) > 0.99 and float(rows[0]["m1"]) == pytest.approx(0.0, abs=1e-9)
     traj = np.load(out / "trajectory.npz")
     assert traj["positions"].shape[1:] == (16, 2) and len(traj["t"]) == len(rows)
+    assert traj["failed_0"].shape == (16,) and not traj["failed_0"].any()
+
+
+def test_the_recording_names_the_robots_failed_in_each_stage():
+    text = SMALL + '[[stages]]\nshape = "ring"\ntimeout = 20\n[faults]\nrobot_failures = [{t = 1.0, count = 3}]\n'
+    _, rec = run_scenario(parse_scenario(tomllib.loads(text), "f.toml"), progress=False)
+    assert [int(f.sum()) for f in rec.failed] == [3, 3]          # failed for good: still failed in stage 2
+    last = np.flatnonzero(np.asarray(rec.stages) == 0)
+    frozen = rec.positions[last[-1]][rec.failed[0]]
+    np.testing.assert_allclose(rec.positions[last[-2]][rec.failed[0]], frozen)   # they stopped where they failed
 
 
 def test_same_seed_same_summary():
