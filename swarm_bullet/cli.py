@@ -186,8 +186,10 @@ def build_parser() -> argparse.ArgumentParser:
     shapes_sub = shapes.add_subparsers(dest="shapes_command", required=True, metavar="ACTION")
     p = shapes_sub.add_parser("list", help="print the built-in shapes and the accepted forms")
     p.set_defaults(func=_cmd_shapes_list)
-    for name, func, suffix in (("export", _cmd_shapes_export, "csv"), ("show", _cmd_shapes_show, "png")):
-        p = shapes_sub.add_parser(name, help=f"write the targets of SHAPE to a .{suffix} file")
+    for name, func, suffix, what in (("export", _cmd_shapes_export, "csv", "write the targets of SHAPE to a .csv file"),
+                                     ("show", _cmd_shapes_show, "png",
+                                      "draw the targets of SHAPE over its outline (the suffix of --out sets the format)")):
+        p = shapes_sub.add_parser(name, help=what)
         p.add_argument("shape", metavar="SHAPE", help="a built-in name, text:STRING, or a .png/.jpg/.svg/.json/.csv path")
         p.add_argument("--n", type=_positive_int, required=True, help="number of targets (robots)")
         p.add_argument("--spacing", type=_positive_float, default=1.0, help="minimum target spacing l in m (default 1.0)")
