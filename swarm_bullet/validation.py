@@ -46,7 +46,7 @@ def rule(default: Any = MISSING, *, default_factory: Any = MISSING, **kw: Any) -
 
 @functools.cache
 def _hints(cls: type) -> dict[str, Any]:
-    """The resolved annotations of a dataclass (cached: resolving them costs ~0.5 ms a class)."""
+    """The resolved annotations of a dataclass (cached: resolving them costs more than checking a whole table)."""
     return typing.get_type_hints(cls)
 
 

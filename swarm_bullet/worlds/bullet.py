@@ -609,7 +609,7 @@ class BulletWorld(ContactSensing):
         st = self._per_body(p.getBaseVelocity, 6)
         lin, ang = st[:, :3], st[:, 3:]
         # velocity of the footprint point: v_com + omega x (r_foot - r_com); np.cross written out
-        # (the same products and differences, without its ~20 us of set-up)
+        # (the same products and differences, without np.cross's per-call set-up)
         rel = self._foot - self._com_pos
         ax, ay, az = ang[:, 0], ang[:, 1], ang[:, 2]
         rx, ry, rz = rel[:, 0], rel[:, 1], rel[:, 2]
