@@ -118,6 +118,9 @@ class Scenario:
 
 
 def _stages(raw: Any, n: int, dt: float, src: str) -> tuple[Stage, ...]:
+    if isinstance(raw, dict):
+        raise InputError(f"{src}: [stages] is a single table; write each stage under [[stages]] (double "
+                         "brackets: TOML's list of tables)")
     if not isinstance(raw, list) or not raw:
         raise InputError(f"{src}: at least one [[stages]] table with a shape is required")
     check_budget("max_stages", len(raw), f"{src}: stages")

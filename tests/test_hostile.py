@@ -87,7 +87,7 @@ ATTACKS = [
     ("types", "dt above the timeout", {"s.toml": scenario(top="dt = 25\n")}, None, "must not exceed stages[0].timeout"),
     ("types", "n a string", {"s.toml": scenario(n='"eight"')}, None, "swarm.n must be a whole number"),
     ("types", "stages a table", {"s.toml": 'seed = 1\nstages = {shape = "star"}\n[swarm]\nn = 4\n'}, None,
-     "at least one [[stages]]"),
+     "write each stage under [[stages]]"),
     ("types", "a key with a NUL", {"s.toml": scenario(top='"we\\u0000ird" = 1\n')}, None, "unknown key"),
     ("output", "run into a non-empty folder", {"s.toml": scenario(), "o/notes.txt": "mine"}, ["run", "s.toml", "--out", "o"],
      "--force"),
