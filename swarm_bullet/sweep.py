@@ -193,6 +193,9 @@ def load_sweep(path: str | Path) -> Sweep:
         raise InputError(f"{src}: this is a scenario file, not a sweep; run it with `swarm-bullet run {src} --out DIR`, "
                          f"or sweep it from a file with base = {resolved.name!r} and a [grid] table")
     check_keys("", data, {"base", "grid"}, src)
+    if "base" not in data and isinstance(data.get("grid"), dict) and "base" in data["grid"]:
+        raise InputError(f"{src}: grid.base: base comes after the [grid] header, so TOML puts it in that table; "
+                         "move `base = ...` above [grid]")
     if "base" not in data or not isinstance(data["base"], str):
         raise InputError(f"{src}: base must name a scenario file (relative to the sweep file) or a shipped scenario")
     base_ref = resolved.parent / data["base"]
