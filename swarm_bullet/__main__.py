@@ -1,3 +1,5 @@
+"""`python -m swarm_bullet ...`: the swarm-bullet command (cli.main)."""
+
 import sys
 
 from .cli import main
