@@ -255,6 +255,7 @@ def controller_params(scenario: Scenario):
     large robot's body, up to the smallest stage spacing (robots.avoidance_range), unless [params] sets it.
     """
     spec = CONTROLLERS[scenario.controller]
+    _check_params_of_another_controller(scenario)
     params = build(spec.params_type, scenario.params, src=scenario.source, where="params.",
                    base=spec.presets[scenario.preset])
     profile = scenario.robot
@@ -272,6 +273,18 @@ def controller_params(scenario: Scenario):
         return replace(params, **changes) if changes else params
     except InputError as exc:
         raise InputError(f"{scenario.source}: {exc} (with robot {profile.name!r}'s r_body and v_max)") from None
+
+
+def _check_params_of_another_controller(scenario: Scenario) -> None:
+    """A [params] key the scenario's controller lacks but another controller takes: name both."""
+    own = {f.name for f in fields(CONTROLLERS[scenario.controller].params_type)}
+    for key in scenario.params:
+        if key in own:
+            continue
+        owners = [name for name, spec in CONTROLLERS.items() if key in {f.name for f in fields(spec.params_type)}]
+        if owners:
+            raise InputError(f"{scenario.source}: params.{key} is a parameter of {', '.join(owners)}, not of "
+                             f"controller {scenario.controller!r} (its parameters: {', '.join(sorted(own))})")
 
 
 def resolve_scenario_path(path: str | Path) -> Path:

@@ -87,6 +87,8 @@ SCENARIO_CASES = [
     ("top-level key below [[stages]]", GOOD + "dt = 0.05\n", "stages[0].dt: 'dt' is a top-level key"),
     ("robot file missing", _edit('world = "kinematic"', 'world = "kinematic"\nrobot = {urdf = "gone.urdf"}'),
      "bad.toml: robot.urdf = 'gone.urdf': no such file"),
+    ("a parameter of another controller", _edit('world = "kinematic"', 'world = "kinematic"\ncontroller = "task-swap"')
+     + "[params]\nrho_0 = 0.4\n", "params.rho_0 is a parameter of meanshift, not of controller 'task-swap'"),
     ("[stages] for [[stages]]", GOOD.replace("[[stages]]", "[stages]"), "[stages] is a single table; write each "
      "stage under [[stages]]"),
     ("a sweep run as a scenario", 'base = "small_star"\n[grid]\nn = [10]\n', "this is a sweep file"),
