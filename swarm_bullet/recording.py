@@ -29,8 +29,9 @@ class Recording:
     failed: list[np.ndarray] = field(default_factory=list)            # per stage: (n,) bool, failed by its end
 
     def frame(self, t: float, stage: int, positions: np.ndarray, headings: np.ndarray, targets: np.ndarray,
-              target_tree, initial_cost: float, min_dist: float) -> None:
-        """Keep one frame and its time-series row (M1, min distance, robots on a target)."""
+              target_tree, initial_cost: float, min_dist: float, tolerance: float = 0.05) -> None:
+        """Keep one frame and its time-series row (M1, min distance, robots within the stage's
+        `tolerance` of a target)."""
         d, _ = target_tree.query(positions)
         self.times.append(t)
         self.stages.append(stage)
@@ -41,7 +42,7 @@ class Recording:
             "stage": stage,
             "m1": round(convergence_rate(positions, targets, initial_cost), 6),
             "min_distance_m": round(min_dist, 6),
-            "on_target": int((d <= 0.05).sum()),
+            "on_target": int((d <= tolerance).sum()),
         })
 
 

@@ -159,7 +159,7 @@ def _control_loop(run: _Run, world, st: _Stage, stage, progress: bool) -> tuple[
         done = formation_complete(positions, st.targets, stage.tolerance, stage.spacing, faults.active, st.tree)
         if k % run.record_steps == 0 or done or k == max_steps:
             run.rec.frame(world.time, st.index, positions, world.headings, st.targets, st.tree, st.initial_cost,
-                          st.min_dist)
+                          st.min_dist, stage.tolerance)
         if done:
             converged_at = k * h
             break

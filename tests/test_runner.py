@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from swarm_bullet.data import data_dir
 from swarm_bullet.runner import run_scenario
@@ -50,6 +51,15 @@ def test_run_writes_every_output(tmp_path):
     traj = np.load(out / "trajectory.npz")
     assert traj["positions"].shape[1:] == (16, 2) and len(traj["t"]) == len(rows)
     assert traj["failed_0"].shape == (16,) and not traj["failed_0"].any()
+
+
+def test_robots_on_target_counts_within_the_stage_tolerance():
+    loose = SMALL.replace("timeout = 60", "timeout = 60\ntolerance = 0.3")
+    _, rec = run_scenario(parse_scenario(tomllib.loads(loose), "t.toml"), progress=False)
+    tree = cKDTree(rec.targets[0])
+    for row, positions in zip(rec.rows, rec.positions):
+        assert row["on_target"] == int((tree.query(positions)[0] <= 0.3).sum())
+    assert rec.rows[-1]["on_target"] == 16
 
 
 def test_the_recording_names_the_robots_failed_in_each_stage():
