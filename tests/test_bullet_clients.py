@@ -34,7 +34,7 @@ def test_a_reused_client_gives_the_physics_of_a_new_one_bit_for_bit():
     fresh_cid, fresh, fresh_events = crowd_run()             # a new client: no resetSimulation
     reused_cid, reused, reused_events = crowd_run()          # the client the first world left
     assert reused_cid == fresh_cid
-    # the kept client reset once more before use (resetSimulation on a client that is already empty)
+    # a new client that the world resets before use all the same (resetSimulation on an empty client)
     close_idle_clients()
     _, again, again_events = crowd_run(prepare=lambda w: w._empty.clear())
     assert len(fresh_events) > 5                              # the crowd does touch
