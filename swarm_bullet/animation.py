@@ -16,8 +16,14 @@ from .plots import draw_outline  # noqa: E402
 
 
 def write_gif(rec, summary: dict, path: str | Path, *, r_body: float, max_frames: int = 160,
-              frame_ms: int = 80, size_px: int = 480) -> None:
-    """Write an animated GIF: targets of the current stage, robots with heading ticks, time and M1."""
+              frame_ms: int = 80, size_px: int = 480, progress: bool | None = None) -> None:
+    """Write an animated GIF: targets of the current stage, robots with heading ticks, a 1 m scale
+    bar, time and M1; a progress bar over the frames on a terminal (`progress` None)."""
+    import sys
+
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+    from tqdm import tqdm
+
     frames = np.asarray(rec.positions)
     headings = np.asarray(rec.headings)
     times = np.asarray(rec.times)
@@ -32,7 +38,8 @@ def write_gif(rec, summary: dict, path: str | Path, *, r_body: float, max_frames
     dpi = 80
     fig, ax = plt.subplots(figsize=(size_px / dpi, size_px / dpi), dpi=dpi)
     images = []
-    for f in picks:
+    enabled = sys.stderr.isatty() if progress is None else progress
+    for f in tqdm(picks, desc="run.gif", unit="frame", disable=not enabled, leave=False):
         ax.clear()
         s = int(stage_of[f])
         q = rec.targets[s]
@@ -46,6 +53,7 @@ def write_gif(rec, summary: dict, path: str | Path, *, r_body: float, max_frames
         ax.set_aspect("equal")
         ax.set_xticks([])
         ax.set_yticks([])
+        ax.add_artist(AnchoredSizeBar(ax.transData, 1.0, "1 m", "lower left", frameon=False, size_vertical=0.02))
         shape = summary["stages"][s]["shape"]
         ax.set_title(f"{shape}   t = {times[f]:5.1f} s   M1 = {100 * m1[f]:5.1f}%", fontsize=10)
         fig.tight_layout()

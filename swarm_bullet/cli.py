@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
+import time
 
 import numpy as np
 
@@ -88,6 +88,7 @@ def _run_and_write(scenario, args, *, gif: bool = False) -> None:
     from .runner import run_scenario, write_outputs
 
     check_out_dir(args.out, args.force)
+    started = time.perf_counter()
     try:
         summary, recording = run_scenario(scenario, gui=args.gui)
     except InputError as exc:          # found while running (a shape, the start positions): name file and key
@@ -95,8 +96,13 @@ def _run_and_write(scenario, args, *, gif: bool = False) -> None:
         if not message.startswith(scenario.source):
             message = f"{scenario.source}: {_failing_stage(scenario, message)}{message}"
         raise InputError(message) from None
+    _print_stages(summary)
+    if gif:
+        print(f"writing the figures and run.gif into {args.out}/ ...", flush=True)
     write_outputs(summary, recording, args.out, gif=gif)
-    _print_summary(summary, args.out)
+    print(f"{'converged' if summary['converged'] else 'NOT converged'}; simulated {summary['sim_time_s']:.1f} s "
+          f"in {_seconds(summary['wall_time_s'])} s wall ({_seconds(time.perf_counter() - started)} s with "
+          f"loading and the outputs); results in {args.out}/")
 
 
 def _failing_stage(scenario, message: str) -> str:
@@ -159,15 +165,13 @@ def _cmd_report(args) -> None:
         print(f"wrote {written}")
 
 
-def _print_summary(summary: dict, out: Path) -> None:
+def _print_stages(summary: dict) -> None:
     for i, st in enumerate(summary["stages"]):
         m2 = st["convergence_time_s"]
         contacts = "" if st["robot_contacts"] is None else f", robot contacts {st['robot_contacts']}"
         print(f"stage {i + 1} {st['shape']}: " + (f"converged, M2 = {m2:.1f} s" if m2 is not None else "NOT converged")
               + f" (bound {st['lower_bound_s']:.1f} s), final M1 {100 * st['final_m1']:.2f}%, "
               f"min distance {st['min_pair_distance_m']:.3f} m{contacts}")
-    print(f"{'converged' if summary['converged'] else 'NOT converged'}; simulated {summary['sim_time_s']:.1f} s "
-          f"in {_seconds(summary['wall_time_s'])} s wall; results in {out}/")
 
 
 def _seconds(value: float) -> str:

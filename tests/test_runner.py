@@ -154,3 +154,17 @@ def test_gui_needs_a_world_with_a_window():
     sc = parse_scenario(tomllib.loads(SMALL), "t.toml")
     with pytest.raises(InputError, match="--gui needs a world with a window; the kinematic world has none"):
         make_world(sc, gui=True)
+
+
+def test_the_gif_has_a_frame_per_recorded_frame_and_shows_progress_when_asked(tmp_path, capsys):
+    from PIL import Image
+
+    from swarm_bullet.animation import write_gif
+
+    summary, rec = run_scenario(parse_scenario(tomllib.loads(SMALL), "t.toml"), progress=False)
+    write_gif(rec, summary, tmp_path / "quiet.gif", r_body=0.15, progress=False)
+    assert capsys.readouterr().err == ""
+    write_gif(rec, summary, tmp_path / "run.gif", r_body=0.15, max_frames=5, progress=True)
+    assert "run.gif" in capsys.readouterr().err                     # tqdm's bar over the frames
+    with Image.open(tmp_path / "quiet.gif") as quiet, Image.open(tmp_path / "run.gif") as short:
+        assert quiet.n_frames == len(rec.positions) and 5 <= short.n_frames <= 6   # the last frame kept
