@@ -1,5 +1,6 @@
-"""Every TOML example in the documentation is one a user can copy: a scenario validates, a sweep's
-whole grid validates, a [robot] table has only keys the robot table accepts."""
+"""Every example in the documentation is one a user can copy: a TOML scenario validates, a sweep's
+whole grid validates, a [robot] table has only keys the robot table accepts, and a Python block runs
+as written (in a fresh folder)."""
 
 import re
 import tomllib
@@ -14,13 +15,13 @@ from swarm_bullet.validation import build
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC_FILES = sorted((ROOT / "docs").glob("*.md"))
-BLOCK = re.compile(r"^```toml\n(.*?)^```", re.S | re.M)
+BLOCK = re.compile(r"^```(toml|python)\n(.*?)^```", re.S | re.M)
 
 
 def _examples():
     for path in DOC_FILES:
         for k, match in enumerate(BLOCK.finditer(path.read_text(encoding="utf-8"))):
-            yield pytest.param(path, match.group(1), id=f"{path.name}-{k}")
+            yield pytest.param(match.group(1), match.group(2), id=f"{path.name}-{k}-{match.group(1)}")
 
 
 def check_example(text: str, folder: Path) -> None:
@@ -36,9 +37,13 @@ def check_example(text: str, folder: Path) -> None:
         build(RobotTable, data["robot"], src="example", where="robot.")
 
 
-@pytest.mark.parametrize("path, text", list(_examples()))
-def test_every_toml_example_validates(tmp_path, path, text):
-    check_example(text, tmp_path)
+@pytest.mark.parametrize("kind, text", list(_examples()))
+def test_every_example_validates_or_runs(tmp_path, monkeypatch, kind, text):
+    if kind == "toml":
+        check_example(text, tmp_path)
+    else:
+        monkeypatch.chdir(tmp_path)
+        exec(compile(text, "example", "exec"), {"__name__": "example"})
 
 
 def test_the_checker_refuses_a_broken_example(tmp_path):
