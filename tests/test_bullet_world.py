@@ -357,6 +357,10 @@ for gui in (True, False):
             w.step(cmd)
             events += [[c.t, c.i, c.j] for c in w.contacts()]
         out["gui" if gui else "direct"] = [w.positions.tolist(), w.headings.tolist(), events]
+from swarm_bullet.runner import make_world
+from swarm_bullet.scenario import load_scenario
+with make_world(load_scenario("ral"), gui=True) as w:        # the factory path of the CLI's --gui
+    out["factory_method"] = p.getConnectionInfo(w.client)["connectionMethod"]
 print("RESULT " + json.dumps(out))
 """
 
@@ -413,7 +417,7 @@ def test_gui_world_runs_and_matches_headless():
     lines = [ln for ln in run.stdout.splitlines() if ln.startswith("RESULT ")]
     assert run.returncode == 0 and lines, (display, run.returncode, run.stdout[-2000:], run.stderr[-2000:])
     out = json.loads(lines[-1][len("RESULT "):])
-    assert out["method"] == p.GUI
+    assert out["method"] == p.GUI and out["factory_method"] == p.GUI
     assert out["gui"] == out["direct"]                     # positions, headings, contacts
     cam = out["camera"]
     assert cam["pitch"] == pytest.approx(-89.0, abs=0.5)
