@@ -72,7 +72,7 @@ def _check_row(path: Path, r: dict) -> None:
 def _save(fig, path: Path) -> None:
     fig.tight_layout()
     with atomic_file(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+        fig.savefig(tmp, dpi=110, format="png", bbox_inches="tight")
     plt.close(fig)
 
 
@@ -126,7 +126,8 @@ def _m1_figure(out: Path, rows: list[dict], controllers: list[str], ns: list[int
 
 
 def _m2_figure(rows: list[dict], controllers: list[str], shapes: list[str], ns: list[int]):
-    """M2 against n, box plots per controller, one panel per shape (Fig. 5c / 6c)."""
+    """M2 against n, box plots of the converged trials per controller, one panel per shape (Fig. 5c /
+    6c), each box topped by its count converged / trials."""
     fig, axes = plt.subplots(1, max(1, len(shapes)), figsize=(5 * max(1, len(shapes)), 4), squeeze=False)
     width = 0.8 / max(1, len(controllers))
     for ax, s in zip(axes[0], shapes):
@@ -134,6 +135,11 @@ def _m2_figure(rows: list[dict], controllers: list[str], shapes: list[str], ns: 
             data = [[r["convergence_time_s"] for r in rows if r["controller"] == c and r["shape"] == s
                      and r["n"] == n and r["converged"]] for n in ns]
             pos = np.arange(len(ns)) + (ci - (len(controllers) - 1) / 2) * width
+            totals = [sum(1 for r in rows if r["controller"] == c and r["shape"] == s and r["n"] == n) for n in ns]
+            for k, total in enumerate(totals):     # converged / trials above each box (a 0 leaves no box)
+                if total:
+                    ax.text(pos[k], 0.98, f"{len(data[k])}/{total}", transform=ax.get_xaxis_transform(),
+                            ha="center", va="top", fontsize=7, color=f"C{ci}")
             keep = [k for k, d in enumerate(data) if d]
             if keep:
                 bp = ax.boxplot([data[k] for k in keep], positions=pos[keep], widths=width * 0.9, patch_artist=True,
@@ -146,9 +152,14 @@ def _m2_figure(rows: list[dict], controllers: list[str], shapes: list[str], ns: 
         ax.set_xticks(np.arange(len(ns)), [str(n) for n in ns])
         ax.set_xlabel("number of robots n")
         ax.set_ylabel("convergence time M2 (s)")
+        low, high = ax.get_ylim()
+        ax.set_ylim(low, high + 0.08 * (high - low))          # room for the counts
         ax.set_title(f"{s}: converged trials")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    # one legend for every panel, below them, where it hides no box (savefig's tight box takes it in)
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), fontsize=8,
+               ncol=max(1, min(len(labels), len(shapes))))
     return fig
 
 

@@ -335,6 +335,8 @@ def test_report_panels_say_what_they_pool_and_show_the_median(finished_sweep):
     assert m1.axes[0].get_legend().get_texts()[0].get_text() == "meanshift (2 trials)"
     m2 = _m2_figure(rows, ["meanshift"], ["dna", "star"], [10, 12])
     assert [ax.get_title() for ax in m2.axes] == ["dna: converged trials", "star: converged trials"]
+    counts = [t.get_text() for t in m2.axes[0].texts]
+    assert len(counts) == 2 and all(c.endswith("/1") for c in counts)     # converged / trials per box
     import matplotlib
 
     default = matplotlib.rcParams["boxplot.medianprops.color"]        # C1: invisible on the second box
