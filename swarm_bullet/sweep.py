@@ -203,8 +203,12 @@ def load_sweep(path: str | Path) -> Sweep:
         base_path = str(base_ref if base_ref.is_file() else resolve_scenario_path(data["base"]))
     except InputError as exc:
         raise InputError(f"{src}: base: {exc}") from None
-    base = load_scenario(base_path)
     _, base_data = read_toml(base_path)
+    if "grid" in base_data:
+        inner = f" (its own base is {base_data['base']!r})" if isinstance(base_data.get("base"), str) else ""
+        raise InputError(f"{src}: base = {data['base']!r} is a sweep, not a scenario{inner}; a sweep's base must be "
+                         "a scenario: name that scenario and put both grids' axes in this [grid]")
+    base = load_scenario(base_path)
     grid = data.get("grid", {})
     if not isinstance(grid, dict):
         raise InputError(f"{src}: [grid] must be a table")

@@ -110,6 +110,7 @@ BAD_SWEEPS = [
     ('base = "nowhere.toml"\n', "not found"),
     ('[grid]\nn = [3]\n', "base must name a scenario"),
     ('[grid]\nn = [3]\nbase = "small_star"\n', "grid.base: base comes after the [grid] header"),
+    ('base = "fig5c"\n[grid]\nn = [3]\n', "base = 'fig5c' is a sweep, not a scenario (its own base is 'fig5_dna.toml')"),
     ('base = "small_star"\n[grid]\nshape = ["no-such-shape"]\n', "no-such-shape"),
     ('base = "small_star"\n[grid]\nseeds = [-1, 2]\n', "grid.seeds must hold integers >= 0, got -1"),
     ('base = "small_star"\n[grid]\nseeds = [1, 1]\n', "grid.seeds holds 1 twice"),
