@@ -314,6 +314,8 @@ def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Ge
         hop_stamp=np.full(n, -np.inf) if params.resolved().hop_age else None,
         spacing=spacing,
         seen_taken=np.full((n, len(tree.data)), -np.inf) if params.resolved().explore_memory > 0 else None,
+        **(notice_fields((np.full(n, complex(np.nan, np.nan)), np.full(n, -np.inf)), n)
+           if params.resolved().vacancy_poison else {}),
     )
 
 
