@@ -162,7 +162,8 @@ def _table(results, shapes, conditions) -> list[dict]:
             median = float(np.median(m2)) if m2 else None
             ratio = None if median is None or not free_median else round(median / free_median, 2)
             cell = {"shape": s, "condition": c, "converged": len(m2), "total": len(rs), "median_m2_s": median,
-                    "m2_over_fault_free": ratio, "min_pair_distance_m": min(r["min_dist"] for r in rs)}
+                    "m2_over_fault_free": ratio, "min_pair_distance_m": min(r["min_dist"] for r in rs),
+                    "m2_per_seed_s": [r["m2"] if r["converged"] else None for r in sorted(rs, key=lambda r: r["seed"])]}
             cells.append(cell)
             print(f"{s:<14}{c:<22}{len(m2):>3}/{len(rs):<3}{'-' if median is None else f'{median:.1f}':>9}"
                   f"{'-' if ratio is None else f'{ratio:.2f}':>8}{cell['min_pair_distance_m']:>10.3f}")
