@@ -195,6 +195,8 @@ class MeanShiftParams:
                                  "nearest target it has not seen taken in this long; 0 = off (it waits)")
     vacancy_poison: bool = rule(False, help="a robot that sees a reported vacancy taken broadcasts a notice; reports "
                                 "of it seen free before the notice are replaced by another neighbour's, or dropped")
+    explore_unheard: float = rule(0.0, lo=0.0, help="s; > 0: explore_memory's rule with this memory, acting only "
+                                  "with a radio shorter than r_s (Sensed.comm_range); 0 = off")
     # target_flow.py: four target-flow prototypes, off (measured in docs/controller.md, "Target flow: prototypes
     # that did not win"); explore_memory keeps an (n, m) memory per swarm
     unheard_sources: bool = rule(False, help="with a radio shorter than r_s, a sensed neighbour it does not hear "
@@ -259,7 +261,7 @@ class MeanShiftParams:
                        shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False,
                        slide_below=0.0, own_memory=False, hop_age=False, spare_targets=0.0,
                        vacancy_claims=False, escape_waits_closing=0, explore_memory=0.0,
-                       vacancy_poison=False, unheard_sources=False)
+                       vacancy_poison=False, unheard_sources=False, explore_unheard=0.0)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -570,7 +572,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                                              has_targets, n, p)             # (7)-(10), (15)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
-    seen, notices = flow_observations(P, heard, state, ri, tk, live, free, float(sensed.t), n, p)   # target_flow
+    seen, notices = flow_observations(P, heard, state, ri, tk, live, free, sensed, n, p)   # target_flow
     gain = capture_gains(nb, n, p, active if failed else None)
     goal = filled(n, -1, np.int64) if p.shift_commit else None
     moves = Moves(n)                                                        # straight onto a target

@@ -18,7 +18,7 @@ vacancies faster, each its own `MeanShiftParams` field, all off by default (meas
   flying to where the vacancy was when it was seen.
 - `explore_memory` (`remember_taken`, `explore_unseen`): a stuck robot with no report heads for the nearest
   target of Q it has not seen taken lately, from its own memory of what it sensed, instead of waiting for a
-  report that needs one cycle per relay.
+  report that needs one cycle per relay. `explore_unheard`: the same, only with a radio shorter than r_s.
 
 Only what the paper's robots have is used: the neighbours' broadcasts of the previous cycle read over the
 heard pairs, the positions and targets sensed within r_s, the target set Q every robot is given, and the
@@ -48,9 +48,9 @@ def flow_escape(escape: np.ndarray, reports: VacancyReports, hop_before: np.ndar
     if p.escape_waits_closing > 0:
         escape = wait_while_closing(escape, blocked & (reports.hop >= p.escape_waits_closing), reports.hop,
                                     hop_before)
-    if p.explore_memory > 0 and seen_taken is not None:
+    if seen_taken is not None:                                              # explore_memory or explore_unheard
         escape = explore_unseen(escape, stuck, np.isfinite(reports.at_z.real), P, Q, seen_taken, t_now,
-                                p.explore_memory, p.vacancy_speed)
+                                p.explore_memory if p.explore_memory > 0 else p.explore_unheard, p.vacancy_speed)
     return escape
 
 
@@ -215,12 +215,15 @@ def taken_notices(P: np.ndarray, heard: NeighbourPairs, state: Any, live: Any, f
 
 
 def flow_observations(P: np.ndarray, heard: NeighbourPairs, state: Any, sensed_robot: np.ndarray,
-                      sensed_target: np.ndarray, live: Any, free: np.ndarray, t_now: float, n: int, p: Any
+                      sensed_target: np.ndarray, live: Any, free: np.ndarray, sensed: Any, n: int, p: Any
                       ) -> tuple[np.ndarray | None, tuple | None]:
-    """This cycle's memory of taken targets (`explore_memory`, `remember_taken`) and "taken" notices
-    (`vacancy_poison`, `taken_notices`); None for a prototype that is off."""
-    seen = None if state.seen_taken is None else remember_taken(state.seen_taken, sensed_robot, sensed_target,
-                                                                live, free, t_now)
+    """This cycle's memory of taken targets (`explore_memory`, `remember_taken`; `explore_unheard` starts it at
+    the first cycle with a radio shorter than r_s) and "taken" notices (`vacancy_poison`, `taken_notices`); None
+    for a prototype that is off."""
+    t_now, memory = float(sensed.t), state.seen_taken
+    if memory is None and p.explore_unheard > 0 and sensed.comm_range is not None and sensed.comm_range < p.r_s:
+        memory = np.full((n, len(state.target_tree.data)), -np.inf)          # never seen taken
+    seen = None if memory is None else remember_taken(memory, sensed_robot, sensed_target, live, free, t_now)
     notices = taken_notices(P, heard, state, live, free, t_now, n, p.vacancy_ttl,
                             p.r_s - p.target_margin) if p.vacancy_poison and p.vacancy_speed > 0 else None
     return seen, notices
