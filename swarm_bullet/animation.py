@@ -17,8 +17,9 @@ from .plots import draw_outline  # noqa: E402
 
 def write_gif(rec, summary: dict, path: str | Path, *, r_body: float, max_frames: int = 160,
               frame_ms: int = 80, size_px: int = 480, progress: bool | None = None) -> None:
-    """Write an animated GIF: targets of the current stage, robots with heading ticks, a 1 m scale
-    bar, time and M1; a progress bar over the frames on a terminal (`progress` None)."""
+    """Write an animated GIF: targets of the current stage, robots with heading ticks (failed robots
+    grey with a black cross from their failure on), a 1 m scale bar, time and M1; a progress bar over
+    the frames on a terminal (`progress` None)."""
     import sys
 
     from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
@@ -29,6 +30,7 @@ def write_gif(rec, summary: dict, path: str | Path, *, r_body: float, max_frames
     times = np.asarray(rec.times)
     stage_of = np.asarray(rec.stages)
     m1 = np.asarray([row["m1"] for row in rec.rows])
+    failed_at = rec.failed_at if rec.failed_at is not None else np.full(frames.shape[1], np.inf)
     every = max(1, int(np.ceil(len(frames) / max_frames)))
     picks = list(range(0, len(frames), every))
     if picks[-1] != len(frames) - 1:
@@ -45,9 +47,12 @@ def write_gif(rec, summary: dict, path: str | Path, *, r_body: float, max_frames
         q = rec.targets[s]
         draw_outline(ax, rec.outlines[s])
         ax.scatter(q[:, 0], q[:, 1], marker="s", s=30, facecolors="none", edgecolors="tab:blue", zorder=1)
-        for (x, y), th in zip(frames[f], headings[f]):
-            ax.add_patch(Circle((x, y), r_body, color="tab:red", alpha=0.85, zorder=2))
+        dead = failed_at <= times[f] + 1e-9
+        for (x, y), th, is_dead in zip(frames[f], headings[f], dead):
+            ax.add_patch(Circle((x, y), r_body, color="tab:gray" if is_dead else "tab:red", alpha=0.85, zorder=2))
             ax.plot([x, x + 1.3 * r_body * np.cos(th)], [y, y + 1.3 * r_body * np.sin(th)], color="k", lw=1, zorder=3)
+        if dead.any():
+            ax.scatter(frames[f][dead, 0], frames[f][dead, 1], marker="x", s=40, color="black", zorder=4)
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")

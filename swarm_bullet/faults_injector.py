@@ -110,6 +110,7 @@ class FaultInjector:
         self.spec = spec
         self.n = n
         self.active = np.ones(n, bool)
+        self.failed_at = np.full(n, np.inf)                # s: when each robot failed (inf: never)
         self._pending = list(faults.robot_failures)
         self._reboots = list(faults.robot_reboots)
         self._fail_rng = np.random.default_rng([seed, 0xFA11])
@@ -142,6 +143,7 @@ class FaultInjector:
             working = np.flatnonzero(self.active)
             chosen = self._fail_rng.choice(working, size=min(failure.count, len(working) - 1), replace=False)
             self.active[chosen] = False
+            self.failed_at[chosen] = t
             changed = True
         if changed and world.can_freeze:
             world.freeze(~self.active)

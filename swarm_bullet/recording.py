@@ -27,6 +27,7 @@ class Recording:
     targets: list[np.ndarray] = field(default_factory=list)           # per stage
     outlines: list[tuple] = field(default_factory=list)               # per stage
     failed: list[np.ndarray] = field(default_factory=list)            # per stage: (n,) bool, failed by its end
+    failed_at: np.ndarray | None = None                               # (n,) s: when each robot failed (inf: never)
 
     def frame(self, t: float, stage: int, positions: np.ndarray, headings: np.ndarray, targets: np.ndarray,
               target_tree, initial_cost: float, min_dist: float, tolerance: float = 0.05) -> None:

@@ -71,6 +71,33 @@ def test_the_recording_names_the_robots_failed_in_each_stage():
     np.testing.assert_allclose(rec.positions[last[-2]][rec.failed[0]], frozen)   # they stopped where they failed
 
 
+def test_the_gif_greys_out_robots_from_the_moment_they_fail(tmp_path):
+    from PIL import Image, ImageChops
+
+    from swarm_bullet.animation import write_gif
+
+    text = SMALL + '[faults]\nrobot_failures = [{t = 1.0, count = 3}]\n'
+    summary, rec = run_scenario(parse_scenario(tomllib.loads(text), "f.toml"), progress=False)
+    assert np.isfinite(rec.failed_at).sum() == 3
+    np.testing.assert_allclose(rec.failed_at[np.isfinite(rec.failed_at)], 1.0)
+    np.testing.assert_array_equal(np.isfinite(rec.failed_at), rec.failed[0])
+    write_gif(rec, summary, tmp_path / "marked.gif", r_body=0.15, progress=False)
+    rec.failed_at = None                                            # the same frames, no robot marked
+    write_gif(rec, summary, tmp_path / "plain.gif", r_body=0.15, progress=False)
+    times = np.asarray(rec.times)
+    before, after = int(np.flatnonzero(times < 1.0 - 1e-6)[-1]), int(np.flatnonzero(times >= 1.0 - 1e-6)[0])
+
+    def frame(path, k):
+        with Image.open(path) as im:
+            im.seek(k)
+            return im.convert("RGB")
+
+    def differ(k):
+        return ImageChops.difference(frame(tmp_path / "marked.gif", k), frame(tmp_path / "plain.gif", k)).getbbox()
+
+    assert differ(before) is None and differ(after) is not None
+
+
 def test_same_seed_same_summary():
     sc = parse_scenario(__import__("tomllib").loads(SMALL), "t.toml")
     a, _ = run_scenario(sc, progress=False)
