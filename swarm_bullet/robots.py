@@ -164,17 +164,19 @@ def _xacro_value(value: Any) -> str:
     return str(value)
 
 
+def table_path(text: str, folder: Path) -> Path:
+    """A path written in a [robot] table: ``~`` expanded, a relative one taken from `folder`."""
+    path = Path(text).expanduser()
+    return path if path.is_absolute() else folder / path
+
+
 def profile_from_table(table: RobotTable, folder: Path) -> RobotProfile:
     """A profile derived from the table's URDF (paths relative to `folder`); given keys win."""
     from .robot_description import load_description
 
-    def here(text: str) -> Path:
-        path = Path(text).expanduser()
-        return path if path.is_absolute() else folder / path
-
-    urdf = here(table.urdf).resolve()
+    urdf = table_path(table.urdf, folder).resolve()
     desc = load_description(urdf, {k: _xacro_value(v) for k, v in table.xacro_args.items()},
-                            tuple(here(d) for d in table.package_dirs),
+                            tuple(table_path(d, folder) for d in table.package_dirs),
                             tuple(table.wheel_joints) if table.wheel_joints else None,
                             wheel_shape=table.wheel_shape)
     radius = table.wheel_radius or desc.wheel_radius
@@ -202,8 +204,7 @@ def parse_robot(value: Any, src: str) -> RobotProfile:
             raise InputError(f"{src}: robot.urdf is required in a [robot] table (the robot's .urdf or "
                              f".urdf.xacro file), or give robot a profile name, one of {sorted(ROBOT_PROFILES)}")
         table = build(RobotTable, value, src=src, where="robot.")
-        urdf = Path(table.urdf).expanduser()
-        urdf = urdf if urdf.is_absolute() else Path(src).parent / urdf
+        urdf = table_path(table.urdf, Path(src).parent)
         if not urdf.is_file():
             raise InputError(f"{src}: robot.urdf = {table.urdf!r}: no such file ({urdf.resolve()}); a relative "
                              "path is taken from the scenario file's folder")

@@ -100,10 +100,10 @@ def run_scenario(scenario: Scenario, *, progress: bool | None = None, gui: bool 
             st = _start_stage(run, world, s_idx, shape)
             converged_at, final = _control_loop(run, world, st, stage, progress)
             run.rec.failed.append(~run.faults.active)
-            run.rec.failed_at = run.faults.failed_at.copy()
             if converged_at is not None and run.stop_period:
                 world.step(np.zeros((scenario.n, 2)))                      # the stop command
             stage_summaries.append(_stage_summary(run, world, st, stage, converged_at, final))
+        run.rec.failed_at = run.faults.failed_at.copy()
     finally:
         world.close()
     return _summary(run, stage_summaries, time.perf_counter() - wall_start), run.rec

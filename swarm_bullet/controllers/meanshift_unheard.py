@@ -56,6 +56,14 @@ def well_connected(Q: np.ndarray, comm_range: float, hops: int, paths: int) -> n
     return keys
 
 
+def in_sorted(keys: np.ndarray, queries: np.ndarray) -> np.ndarray:
+    """Per query, is it one of the sorted `keys`."""
+    if not len(keys):
+        return np.zeros(len(queries), bool)
+    at = np.minimum(np.searchsorted(keys, queries), len(keys) - 1)
+    return keys[at] == queries
+
+
 def with_unheard_sources(heard: NeighbourPairs, nb: NeighbourPairs, P: np.ndarray, target_tree: Any,
                          comm_range: float, capture_radius: float, r_s: float, hops: int, paths: int
                          ) -> tuple[NeighbourPairs, np.ndarray | None]:
@@ -78,15 +86,12 @@ def with_unheard_sources(heard: NeighbourPairs, nb: NeighbourPairs, P: np.ndarra
     h = holder[b]
     sensed_keys = np.sort(nb.i.astype(np.int64) * n + nb.j)
     held_keys = np.where(h >= 0, i * n + np.maximum(h, 0), -1)
-    at = np.minimum(np.searchsorted(sensed_keys, held_keys), len(sensed_keys) - 1)
-    held = (h == i) | ((h >= 0) & (sensed_keys[at] == held_keys))          # i senses the robot that holds b
+    held = (h == i) | ((h >= 0) & in_sorted(sensed_keys, held_keys))       # i senses the robot that holds b
     far, i, b = far[held], i[held], b[held]
     if hops > 0 and len(far):
         m = len(target_tree.data)
         keys = well_connected(np.asarray(target_tree.data), comm_range, hops, paths)
-        ab = k_t[i].astype(np.int64) * m + b
-        at = np.minimum(np.searchsorted(keys, ab), max(len(keys) - 1, 0))
-        far = far[~(keys[at] == ab)] if len(keys) else far
+        far = far[~in_sorted(keys, k_t[i].astype(np.int64) * m + b)]
     if not len(far):
         return heard, None
     pairs = NeighbourPairs(np.r_[heard.i, nb.i[far]], np.r_[heard.j, nb.j[far]], np.r_[heard.dist, nb.dist[far]],
