@@ -258,6 +258,7 @@ def controller_params(scenario: Scenario):
     _check_params_of_another_controller(scenario)
     params = build(spec.params_type, scenario.params, src=scenario.source, where="params.",
                    base=spec.presets[scenario.preset])
+    _check_hold_below_tolerance(params, scenario)
     profile = scenario.robot
     changes = {}
     if "r_body" not in scenario.params:
@@ -273,6 +274,15 @@ def controller_params(scenario: Scenario):
         return replace(params, **changes) if changes else params
     except InputError as exc:
         raise InputError(f"{scenario.source}: {exc} (with robot {profile.name!r}'s r_body and v_max)") from None
+
+
+def _check_hold_below_tolerance(params: Any, scenario: Scenario) -> None:
+    """A robot held this far from its target must still count as on it (M2), in every stage."""
+    hold = getattr(params, "hold_radius", 0.0)
+    tolerance = min(stage.tolerance for stage in scenario.stages)
+    if hold >= tolerance:
+        raise InputError(f"{scenario.source}: params.hold_radius must be below every stage's tolerance "
+                         f"({tolerance:g} m), got {hold:g}: a robot held there would never count as on its target")
 
 
 def _check_params_of_another_controller(scenario: Scenario) -> None:

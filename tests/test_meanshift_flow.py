@@ -128,3 +128,28 @@ def test_one_robot_wide_strand_converges_without_contact():
         closest = min(closest, min_pair_distance(world.positions))
     assert all_on_targets(world.positions, Q, 0.05), f"not converged in {world.time:.1f} s"
     assert closest > 2 * p.r_body + p.bound_clearance - 1e-9
+
+
+def test_hold_radius_stops_a_settled_robot_within_it_and_only_there():
+    Q = np.array([[0.0, 0.0], [3.0, 0.0], [6.0, 0.0]])
+    P = np.array([[0.0, 0.01], [3.0, 0.04], [9.0, 0.0]])                 # 1 cm, 4 cm off; one far away
+    rng = np.random.default_rng(0)
+    moving = {}
+    for hold in (0.0, 0.02):
+        params = ms.MeanShiftParams(hold_radius=hold)
+        v, state = ms.step(Sensed(P, Q, 0.1), ms.init(3, Q, params, rng), params, rng)
+        assert state.capturing[:2].all() and not state.shifting.any()
+        moving[hold] = np.linalg.norm(v, axis=1)
+    assert moving[0.0][0] > 0.05 and moving[0.0][1] > 0.2                 # capture gain 10/s x the error
+    assert moving[0.02][0] == 0.0                                         # held: the command is exactly 0
+    np.testing.assert_array_equal(moving[0.02][1:], moving[0.0][1:])      # outside the radius: unchanged
+
+
+def test_hold_radius_must_stay_below_the_stage_tolerance():
+    from swarm_bullet.scenario import controller_params, parse_scenario
+    table = {"controller": "meanshift", "swarm": {"n": 3}, "params": {"hold_radius": 0.05},
+             "stages": [{"shape": "star", "tolerance": 0.05}]}
+    with pytest.raises(InputError, match=r"hold\.toml: params\.hold_radius must be below every stage's tolerance"):
+        controller_params(parse_scenario(table, "hold.toml"))
+    table["params"]["hold_radius"] = 0.02
+    assert controller_params(parse_scenario(table, "hold.toml")).hold_radius == 0.02

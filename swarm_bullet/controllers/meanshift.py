@@ -58,7 +58,7 @@ from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
 from .meanshift_spares import law_targets
 from .meanshift_unheard import with_unheard_sources
-from .meanshift_capture import capture_and_shift, capture_gains, follow_shifts, nearest_holder
+from .meanshift_capture import capture_and_shift, capture_gains, follow_shifts, hold_on_target, nearest_holder
 from .meanshift_tables import Moves, NeighbourPairs, SensedTargets
 from .target_flow import flow_escape, flow_observations, notice_fields, poison_reports, spread_claims
 from .meanshift_vacancy import (
@@ -206,6 +206,10 @@ class MeanShiftParams:
                                  "many radio hops through Q; 0 = everywhere")
     unheard_cut_paths: int = rule(1, lo=1, hi=64, help="see unheard_cut_hops")
     # meanshift_unheard.py; measured in docs/controller.md, "What a robot sees of robots it does not hear"
+    hold_radius: float = rule(0.0, lo=0.0, hi=0.5, help="m; > 0: a settled robot this close to its own target "
+                              "stops there (a goal tolerance) instead of closing the last error; 0 = off")
+    # meanshift_capture.hold_on_target: a wheeled robot turns a sideways error into a spin in place and orbits its
+    # target (diff_drive.unicycle_commands' spiral); below the stage tolerance, so M2 is unaffected
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
 
@@ -585,6 +589,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     if goal is not None and state.shift_goal is not None:
         keep_shifting(live, w, state.shift_goal, goal, capturing, shifting, moves,
                       lambda r, k, d: nearest_holder(nb, P, Q, r, k, d, n))
+    if p.hold_radius > 0:
+        hold_on_target(moves, capturing, shifting, p.hold_radius)
     moves.apply(mean_shift, gain)                                           # at the capture gain
     outside = ~has_targets                                                  # (12)-(13); None: v^a = 0 for all
     guidance = guidance_velocity(P, Q, outside, state.target_tree, p) if np.count_nonzero(outside) else None

@@ -180,3 +180,15 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     shifting[robots] = True
     if goal is not None:
         goal[robots] = k[first]
+
+
+def hold_on_target(moves: Moves, capturing: np.ndarray, shifting: np.ndarray, radius: float) -> None:
+    """`hold_radius` (improved): a robot that captures its own target (not a shift) and is already within
+    `radius` of it gets the offset 0, so its capture move (and, with no neighbour within r_avoid and no
+    escape, its whole command (11)) is 0. A goal tolerance, as a real robot's navigation stack has: a
+    wheeled robot otherwise turns a sideways error of a centimetre into a spin in place round its target
+    (diff_drive.unicycle_commands, the spiral), for as long as the formation stands."""
+    settled = np.flatnonzero(capturing & ~shifting & moves.moved)
+    if len(settled):
+        near = np.abs(moves.offset[settled]) <= radius
+        moves.offset[settled[near]] = 0.0
