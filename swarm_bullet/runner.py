@@ -83,7 +83,7 @@ def _progress(total: float, desc: str, enabled: bool):
     except ImportError:  # pragma: no cover - tqdm is a dependency
         return None
     return tqdm(total=total, desc=desc, unit="sim s", disable=not enabled, leave=False,
-                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]")
+                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim s (timeout) [{elapsed}<{remaining}{postfix}]")
 
 
 def run_scenario(scenario: Scenario, *, progress: bool | None = None, gui: bool = False) -> tuple[dict, Recording]:
@@ -161,6 +161,9 @@ def _control_loop(run: _Run, world, st: _Stage, stage, progress: bool) -> tuple[
         if k % run.record_steps == 0 or done or k == max_steps:
             run.rec.frame(world.time, st.index, positions, world.headings, st.targets, st.tree, st.initial_cost,
                           st.min_dist, stage.tolerance)
+            if bar is not None:                                             # the timeout is the bar's end: say how far
+                row = run.rec.rows[-1]                                      # the formation is (M2 needs all n on)
+                bar.set_postfix_str(f"{row['on_target']}/{sc.n} on targets, M1 {100 * row['m1']:.1f} %", refresh=False)
         if done:
             converged_at = k * h
             break
