@@ -7,6 +7,8 @@ with no traceback and no output file left behind.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 import time
 
@@ -90,7 +92,8 @@ def _run_and_write(scenario, args, *, gif: bool = False) -> None:
     check_out_dir(args.out, args.force)
     started = time.perf_counter()
     try:
-        summary, recording = run_scenario(scenario, gui=args.gui)
+        with native_stdout_to_stderr(args.gui):
+            summary, recording = run_scenario(scenario, gui=args.gui)
     except InputError as exc:          # found while running (a shape, the start positions): name file and key
         message = str(exc)
         if not message.startswith(scenario.source):
@@ -103,6 +106,24 @@ def _run_and_write(scenario, args, *, gif: bool = False) -> None:
     print(f"{'converged' if summary['converged'] else 'NOT converged'}; simulated {summary['sim_time_s']:.1f} s "
           f"in {_seconds(summary['wall_time_s'])} s wall ({_seconds(time.perf_counter() - started)} s with "
           f"loading and the outputs); results in {args.out}/")
+
+
+@contextlib.contextmanager
+def native_stdout_to_stderr(enabled: bool):
+    """While on, what C code writes to stdout (file descriptor 1) goes to stderr: pybullet's GUI prints its
+    OpenGL vendor from its render thread, at a moment of its own, and stdout keeps only our own lines."""
+    if not enabled:
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def _failing_stage(scenario, message: str) -> str:

@@ -195,3 +195,18 @@ def test_the_gif_has_a_frame_per_recorded_frame_and_shows_progress_when_asked(tm
     assert "run.gif" in capsys.readouterr().err                     # tqdm's bar over the frames
     with Image.open(tmp_path / "quiet.gif") as quiet, Image.open(tmp_path / "run.gif") as short:
         assert quiet.n_frames == len(rec.positions) and 5 <= short.n_frames <= 6   # the last frame kept
+
+
+def test_gui_runs_keep_native_prints_off_stdout(capfd):
+    import os
+
+    from swarm_bullet.cli import native_stdout_to_stderr
+
+    with native_stdout_to_stderr(True):                # what pybullet's render thread prints, from C
+        os.write(1, b"ven = vendor\n")
+    os.write(1, b"ours\n")
+    out, err = capfd.readouterr()
+    assert out == "ours\n" and err == "ven = vendor\n"
+    with native_stdout_to_stderr(False):
+        os.write(1, b"plain\n")
+    assert capfd.readouterr().out == "plain\n"
