@@ -53,7 +53,6 @@ from ..errors import InputError
 from ..validation import check_value, rule
 from .base import ControllerSpec, Sensed, make_params_for
 from .meanshift_density import LivePairs, live_pairs, local_density, weight
-from .meanshift_claims import CLAIM_MODES, shift_claims_filter
 from .meanshift_commit import keep_shifting
 from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
@@ -211,13 +210,6 @@ class MeanShiftParams:
                               "stops there (a goal tolerance) instead of closing the last error; 0 = off")
     # meanshift_capture.hold_on_target: a wheeled robot turns a sideways error into a spin in place and orbits its
     # target (diff_drive.unicycle_commands' spiral); below the stage tolerance, so M2 is unaffected
-    shift_claims: str = rule("off", choices=CLAIM_MODES, help="a settled robot does not start a shift onto a "
-                             "target a nearer robot claims: \"sensed\" within its capture radius, \"heard\" "
-                             "moving onto it last cycle (a broadcast), or \"both\"")
-    # meanshift_claims.py (off; needs shift_commit for the broadcast); measured in docs/controller.md
-    shift_sticky: bool = rule(False, help="a robot that shifted toward a target last cycle keeps it as its shift "
-                              "target while it is still a candidate, instead of the nearest candidate")
-    # meanshift_commit.sticky_first (off; needs shift_commit, the robot's memory of its shift target)
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
 
@@ -273,8 +265,7 @@ class MeanShiftParams:
                        shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False,
                        slide_below=0.0, own_memory=False, hop_age=False, spare_targets=0.0,
                        vacancy_claims=False, escape_waits_closing=0, explore_memory=0.0,
-                       vacancy_poison=False, unheard_sources=False, explore_unheard=0.0, shift_claims="off",
-                       shift_sticky=False)
+                       vacancy_poison=False, unheard_sources=False, explore_unheard=0.0)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -310,8 +301,6 @@ class MeanShiftState:
     own_vacancy_stamp: np.ndarray | None = None
     taken_at: np.ndarray | None = None    # (n, 2) the filled vacancy of the robot's "taken" notice (vacancy_poison;
     taken_stamp: np.ndarray | None = None  # a broadcast) and (n,) when it was issued; None: off
-    moving_onto: np.ndarray | None = None  # (n,) int: the target the robot captured or shifted onto (-1: none), a
-    #                                        broadcast (shift_claims; None: off)
     seen_taken: np.ndarray | None = None  # (n, m) when each robot last saw each target taken (explore_memory;
     #                                       its own memory, not a broadcast; -inf: never; None: off)
 
@@ -339,7 +328,6 @@ def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Ge
         hop_stamp=np.full(n, -np.inf) if params.resolved().hop_age else None,
         spacing=spacing,
         seen_taken=np.full((n, len(tree.data)), -np.inf) if params.resolved().explore_memory > 0 else None,
-        moving_onto=np.full(n, -1, dtype=np.int64) if params.resolved().shift_claims != "off" else None,
         **(notice_fields((np.full(n, complex(np.nan, np.nan)), np.full(n, -np.inf)), n)
            if params.resolved().vacancy_poison else {}),
     )
@@ -593,12 +581,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     goal = filled(n, -1, np.int64) if p.shift_commit else None
     moves = Moves(n)                                                        # straight onto a target
     movable = (h_own < n) & (gnorm > 0) if p.shift_angle > 0 else None     # a blocked robot within reach
-    claims = shift_claims_filter(live, P, Q, nb, heard, state.moving_onto, p.capture_fraction * state.spacing
-                                 if p.capture_fraction > 0 else p.delta_1, n, p.shift_claims,
-                                 (h_prev, h_own, state.capturing, state.spacing))
     capturing, shifting = capture_and_shift(live, w, gnorm, cos, moves, h_own, state.spacing, n, p,
-                                            P, Q, nb, goal, free, movable, claims,
-                                            state.shift_goal if p.shift_sticky else None)
+                                            P, Q, nb, goal, free, movable)
     if p.shift_follow and p.shift_angle > 0 and p.capture:
         follow_shifts(P, Q, heard, nb, sensed_targets, state.shifting, grad, gnorm, capturing, shifting,
                       moves, h_prev, state.spacing, n, p, goal, h_own, movable)
@@ -634,7 +618,6 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                              target_tree=state.target_tree, spacing=state.spacing, seen_taken=seen,
                              **notice_fields(notices, n),
                              shift_goal=None if goal is None else np.where(shifting, goal, -1),
-                             moving_onto=goal if claims is not None else None,
                              hop_stamp=np.full(n, float(sensed.t)) if p.hop_age else None,
                              **(own_memory_of(h_new, reports) if p.own_memory else {}))
 
@@ -698,5 +681,5 @@ SPEC = ControllerSpec(
     name="meanshift", params_type=MeanShiftParams, presets=PRESETS, init=init, step=step, make_params=make_params,
     # every per-robot field of MeanShiftState is what the robot broadcast (message loss acts on them)
     broadcast_fields=("hop_count", "hop_stamp", "vacancy_hop", "vacancy_at", "vacancy_stamp", "escaping", "capturing", "shifting",
-                      "taken_at", "taken_stamp", "moving_onto"),
+                      "taken_at", "taken_stamp"),
 )

@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .meanshift_commit import sticky_first
 from .meanshift_density import LivePairs, holders_from_marks
 from .safety import as_complex
 from .meanshift_tables import (
@@ -43,8 +42,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
                       h_prev: np.ndarray, spacing: float, n: int, p: MeanShiftParams,
                       P: np.ndarray | None = None, Q: np.ndarray | None = None, nb: NeighbourPairs | None = None,
                       goal: np.ndarray | None = None, free: np.ndarray | None = None,
-                      movable: np.ndarray | None = None, claims: Any = None, sticky: np.ndarray | None = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
+                      movable: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Capture (improved): a robot within the capture radius of a target that no nearer neighbour holds
     (a live pair) treats it as its own and goes straight onto it: no parking between two free targets,
     no flipping. Shift: a capturing robot with a blocked robot within reach (h_i < n) that sees a free
@@ -54,9 +52,7 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
     `capture_unique` (needs P, Q, nb): a robot captures only a target it is the nearest robot to
     (ties to the lower index). `goal`: if given, the target each capturing or shifting robot moves onto
     is written into it. `free`: (w > 0) & (dist > delta_1) per live pair, `movable`: (h_prev < n) & (gnorm > 0)
-    per robot, if known. `claims`: a filter of the shift candidates (meanshift_claims, `shift_claims`).
-    `sticky` (`shift_sticky`): last cycle's shift target per robot (-1: none); a robot that would shift and
-    still sees it free keeps shifting onto it, in its cone or not (meanshift_commit.sticky_first)."""
+    per robot, if known."""
     capturing = np.zeros(n, bool)
     shifting = np.zeros(n, bool)
     if not p.capture:
@@ -83,12 +79,10 @@ def capture_and_shift(live: LivePairs, w: np.ndarray, gnorm: np.ndarray, cos: np
             goal[robots] = live.target[first]
     if p.shift_angle > 0 and p.variant == "improved":
         shifter = capturing & ((h_prev < n) & (gnorm > 0) if movable is None else movable)   # per robot
-        free_here = ((w > 0) & (td > p.delta_1) if free is None else free) & shifter[ri]
-        cand = free_here & (cos >= cos_of_degrees(p.shift_angle))
-        if claims is not None:
-            cand = claims(cand)
+        cand = ((w > 0) & (td > p.delta_1) if free is None else free) & shifter[ri]
+        cand &= cos >= cos_of_degrees(p.shift_angle)
         if np.count_nonzero(cand):
-            first = first_where(ri, cand) if sticky is None else sticky_first(ri, live.target, cand, sticky, free_here)
+            first = first_where(ri, cand)
             robots = ri[first]
             moves.set(robots, oz[first])
             capturing[robots] = False

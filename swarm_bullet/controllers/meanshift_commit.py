@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from .meanshift_density import LivePairs, holders_from_marks
-from .meanshift_tables import Moves, first_where
+from .meanshift_tables import Moves
 
 
 def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray, goal: np.ndarray,
@@ -44,21 +44,3 @@ def keep_shifting(live: LivePairs, w: np.ndarray, shift_goal_before: np.ndarray,
     capturing[robots] = False
     shifting[robots] = True
     goal[robots] = live.target[first]
-
-
-def sticky_first(robot: np.ndarray, target: np.ndarray, cand: np.ndarray, before: np.ndarray, free: np.ndarray
-                 ) -> np.ndarray:
-    """`shift_sticky`: per robot with a shift candidate (`cand`: free and within shift_angle of its hop gradient
-    (8)), the index of the pair it shifts along: the target it shifted toward last cycle (`before`, -1: none)
-    if it still sees that free (`free`, in the cone or not), else its nearest candidate (`first_where`; pairs
-    sorted by robot, then distance). The gradient turns from cycle to cycle; a robot 0.2-0.6 m into a shift
-    otherwise turns to whichever free target its cone now holds."""
-    first = first_where(robot, cand)
-    again = free & (target == before[robot])
-    if not np.count_nonzero(again):
-        return first
-    keep = first_where(robot, again)
-    slot = np.searchsorted(robot[first], robot[keep])
-    hit = (slot < len(first)) & (robot[first][np.minimum(slot, len(first) - 1)] == robot[keep])
-    first[slot[hit]] = keep[hit]                                            # only robots that shift this cycle
-    return first
