@@ -81,11 +81,15 @@ def test_the_gif_greys_out_robots_from_the_moment_they_fail(tmp_path):
     assert np.isfinite(rec.failed_at).sum() == 3
     np.testing.assert_allclose(rec.failed_at[np.isfinite(rec.failed_at)], 1.0)
     np.testing.assert_array_equal(np.isfinite(rec.failed_at), rec.failed[0])
-    write_gif(rec, summary, tmp_path / "marked.gif", r_body=0.15, progress=False)
-    rec.failed_at = None                                            # the same frames, no robot marked
-    write_gif(rec, summary, tmp_path / "plain.gif", r_body=0.15, progress=False)
     times = np.asarray(rec.times)
     before, after = int(np.flatnonzero(times < 1.0 - 1e-6)[-1]), int(np.flatnonzero(times >= 1.0 - 1e-6)[0])
+    keep = slice(before - 1, after + 2)                             # the frames around the failure only
+    for name in ("times", "stages", "positions", "headings", "rows"):
+        setattr(rec, name, getattr(rec, name)[keep])
+    before, after = before - keep.start, after - keep.start
+    write_gif(rec, summary, tmp_path / "marked.gif", r_body=0.15, progress=False, size_px=240)
+    rec.failed_at = None                                            # the same frames, no robot marked
+    write_gif(rec, summary, tmp_path / "plain.gif", r_body=0.15, progress=False, size_px=240)
 
     def frame(path, k):
         with Image.open(path) as im:
