@@ -234,6 +234,7 @@ def step_clock(world_cls, mark: float, split: bool = False):
         c_in, p_in = time.process_time(), inside["physics"]
         orig(self, velocities)
         t, c, w = self.time, time.process_time(), time.perf_counter()
+        rec["world"] = self
         if "t0" in rec:
             rec["step"] += c - c_in
             rec["physics"] += inside["physics"] - p_in
@@ -252,7 +253,7 @@ def step_clock(world_cls, mark: float, split: bool = False):
 
 
 def formation_scenario(n: int, timeout: float, impl_pkg=None, shape: str = "star", seed: int = 0,
-                       options: dict | None = None):
+                       options: dict | None = None, params: dict | None = None):
     """(scenario, run_scenario, BulletWorld class) of the Fig. 5 star scenario (paper-sim, start
     "around") in the bullet world with `shape`, `n` and one stage of `timeout` s, of this tree or of
     a baseline package."""
@@ -264,15 +265,17 @@ def formation_scenario(n: int, timeout: float, impl_pkg=None, shape: str = "star
     sc = load(root / "scenarios" / "fig5_star.toml", seed=seed)
     stage = replace(sc.stages[0], shape=shape, timeout=timeout)
     sc = replace(sc, world="bullet", n=n, stages=(stage,), record_every=1e9,
-                 bullet=dict(options or {}), name=f"speed-{shape}-{n}")
+                 bullet=dict(options or {}), name=f"speed-{shape}-{n}", params={**sc.params, **(params or {})})
     return sc, run, world_cls
 
 
 def formation_run(n: int, timeout: float, impl_pkg=None, shape: str = "star", seed: int = 0,
-                  options: dict | None = None, mark: float = 0.0, split: bool = False) -> dict:
+                  options: dict | None = None, mark: float = 0.0, split: bool = False,
+                  params: dict | None = None) -> dict:
     """One formation run through run_scenario in the bullet world: wall time, simulated time,
-    contacts, and the CPU cost per simulated second of the steps from `mark` on."""
-    sc, run, world_cls = formation_scenario(n, timeout, impl_pkg, shape, seed, options)
+    contacts, the CPU cost per simulated second of the steps from `mark` on (and their CPU s), and
+    the fraction of robot control periods asleep (``sleep_at_rest``)."""
+    sc, run, world_cls = formation_scenario(n, timeout, impl_pkg, shape, seed, options, params)
     t0, c0 = time.perf_counter(), time.process_time()
     with step_clock(world_cls, mark, split) as clock:
         summary, _ = run(sc, progress=False)
@@ -281,7 +284,11 @@ def formation_run(n: int, timeout: float, impl_pkg=None, shape: str = "star", se
     span = clock.get("t1", 0.0) - clock.get("t0", 0.0)
     cost = (clock["c1"] - clock["c0"]) / span if span > 0 else float("nan")
     wall_cost = (clock["w1"] - clock["w0"]) / span if span > 0 else float("nan")
+    world = clock.get("world")
+    sleep = getattr(world, "_sleep", None)
     out = {"wall_s": wall, "cpu_s": cpu, "sim_s": st["sim_time_s"], "contacts": st["robot_contacts"],
+           "m2_s": st["convergence_time_s"], "cpu_from_mark_s": clock.get("c1", 0.0) - clock.get("c0", 0.0),
+           "asleep": sleep.slept / (n * world._steps / world.substeps) if sleep is not None and world._steps else 0.0,
            "converged": st["converged"], "cost": cost, "wall_cost": wall_cost, "span_s": span,
            "final_m1": st["final_m1"], "min_pair_distance": st["min_pair_distance_m"]}
     if split and span > 0:      # CPU s per simulated s: stepSimulation, the rest of world.step, the rest
@@ -386,6 +393,31 @@ def sleep_cost(n: int, periods: int, repeat: int, profile: str = "paper-sim") ->
     return {"n": n, **out}
 
 
+REST_LEVERS = {"a: as is": ({}, {}), "b: hold 0.02": ({"hold_radius": 0.02}, {}),
+               "c: hold 0.02 + sleep": ({"hold_radius": 0.02}, {"sleep_at_rest": True})}
+
+
+def rest_levers(ns, shapes, seeds: int, timeouts, options: dict) -> list[dict]:
+    """Formation runs to M2 (or T2) with the law as is (a), with ``hold_radius = 0.02`` (b), and with
+    it and ``sleep_at_rest`` (c), the three alternated per shape, n and seed: CPU s per simulated s
+    from T1 on, CPU s from T1 to the end (M2), M2, contacts, min pair distance, robot-time asleep."""
+    t1, t2 = timeouts
+    rows = []
+    print(f"formation runs (paper-sim, start around) to M2 or {t2:g} s; CPU timed from {t1:g} s")
+    print(f"{'run':>22} {'cpu/sim s':>9} {'cpu to M2':>9} {'M2 s':>7} {'contacts':>8} {'min dist':>8} {'asleep':>7}")
+    for shape, n, seed in product(shapes, ns, range(max(1, seeds))):
+        for label, (params, extra) in REST_LEVERS.items():
+            r = formation_run(n, t2, shape=shape, seed=seed, options={**options, **extra}, mark=t1, params=params)
+            row = {"shape": shape, "n": n, "seed": seed, "run": label, "cost": r["cost"], "cpu_to_end_s": r["cpu_from_mark_s"],
+                   "m2_s": r["m2_s"], "contacts": r["contacts"], "min_pair_distance": r["min_pair_distance"],
+                   "asleep": r["asleep"]}
+            m2 = "-" if r["m2_s"] is None else f"{r['m2_s']:.1f}"
+            print(f"{shape:>5} {n:>4} {seed:>2} {label:>8} {r['cost']:>9.3f} {r['cpu_from_mark_s']:>9.2f} {m2:>7} "
+                  f"{r['contacts']:>8} {r['min_pair_distance']:>8.3f} {100 * r['asleep']:>6.1f}%", flush=True)
+            rows.append(row)
+    return rows
+
+
 def versus_speed(ns, timeouts, repeat, options, versus) -> list[dict]:
     """Wall-clock cost per simulated second of formation runs with ``options`` (A) and with
     ``options`` + ``versus`` (B), alternately in this process (e.g. versus = {"workers": 2}: the
@@ -416,7 +448,7 @@ def versus_speed(ns, timeouts, repeat, options, versus) -> list[dict]:
     return rows
 
 
-def formation_speed(ns, timeouts, repeat, base_pkg, options, split: bool = False) -> list[dict]:
+def formation_speed(ns, timeouts, repeat, base_pkg, options, split: bool = False, params=None) -> list[dict]:
     """Cost per simulated second of a formation run, from the steps between the two timeouts; with
     `split`, each tree's CPU ms per control period in stepSimulation, the rest of the world's step,
     and outside it (the controller, the runner), medians."""
@@ -432,19 +464,23 @@ def formation_speed(ns, timeouts, repeat, base_pkg, options, split: bool = False
         mine, theirs = [], []
         for _ in range(max(1, repeat)):
             for impl, out in ((base_pkg, theirs), (None, mine)) if base_pkg else ((None, mine),):
-                b = formation_run(n, t2, impl, options=options if impl is None else None, mark=t1, split=split)
+                b = formation_run(n, t2, impl, options=options if impl is None else None, mark=t1, split=split,
+                                  params=params if impl is None else None)
                 out.append({"cost": b["cost"], "setup_s": b["cpu_s"] - b["cost"] * b["span_s"],
-                            "contacts": b["contacts"], "converged": b["converged"], "split": b.get("split")})
+                            "contacts": b["contacts"], "converged": b["converged"], "split": b.get("split"),
+                            "m2_s": b["m2_s"], "cpu_to_end_s": b["cpu_from_mark_s"], "asleep": b["asleep"]})
         cost = float(np.median([r["cost"] for r in mine]))
         row = {"n": n, "cost_s_per_sim_s": cost, "rtf": 1.0 / cost, "cost_per_robot_ms": 1e3 * cost / n,
                "setup_s": float(np.median([r["setup_s"] for r in mine])),
-               "contacts": mine[-1]["contacts"], "costs": [r["cost"] for r in mine]}
+               "contacts": mine[-1]["contacts"], "costs": [r["cost"] for r in mine],
+               **{k: [r[k] for r in mine] for k in ("m2_s", "cpu_to_end_s", "asleep")}}
         extra = ""
         if base_pkg:
             bcost = float(np.median([r["cost"] for r in theirs]))
             ratios = [b["cost"] / a["cost"] for a, b in zip(mine, theirs)]
             row["baseline"] = {"cost_s_per_sim_s": bcost, "costs": [r["cost"] for r in theirs],
                                "contacts": theirs[-1]["contacts"], "speedup_median": float(np.median(ratios)),
+                               **{k: [r[k] for r in theirs] for k in ("m2_s", "cpu_to_end_s")},
                                "speedups": ratios}
             extra = f"  {bcost:>12.3f}   x{np.median(ratios):.2f}"
         print(f"{n:>5} {cost:>12.3f} {1 / cost:>6.2f}x {1e3 * cost / n:>14.2f} {row['setup_s']:>8.2f} "
@@ -512,6 +548,13 @@ def other_mode(args, options: dict, versus: dict) -> int:
         row = step_order(clients, robots, 1 if args.quick else max(3, args.repeat))
         print(json.dumps({"benchmark": "physics_speed", "mode": "step_order", **row}))
         return 0
+    if args.rest_levers:
+        quick = args.quick and args.n == [10, 50, 200, 350]
+        rows = rest_levers([20] if quick else args.n, args.shapes, 1 if quick else args.seeds,
+                           (0.5, 1.5) if quick else args.timeouts, options)
+        print(json.dumps({"benchmark": "physics_speed", "mode": "rest_levers", "options": options, "load_average":
+                          list(os.getloadavg()), "runs": rows}))
+        return 0
     if args.at_rest:
         quick = args.quick and args.n == [10, 50, 200, 350]
         ns = [20] if quick else args.n
@@ -532,13 +575,13 @@ def other_mode(args, options: dict, versus: dict) -> int:
     if versus:
         rows = versus_speed(ns, timeouts, args.repeat, options, versus)
     else:
-        rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options, args.split)
+        rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options, args.split, key_values(args.params))
     try:
         load = list(os.getloadavg())
     except OSError:
         load = None
     print(json.dumps({"benchmark": "physics_speed", "mode": "formation", "timeouts": timeouts,
-                      "options": options, "versus": versus, "baseline": args.baseline, "load_average": load,
+                      "options": options, "params": key_values(args.params), "versus": versus, "baseline": args.baseline, "load_average": load,
                       "formation": rows}))
     return 0
 
@@ -562,13 +605,17 @@ def make_parser() -> argparse.ArgumentParser:
                     help="with --formation: CPU ms per control period in stepSimulation, the world's step, the rest")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a BulletSettings option for this tree's world (repeatable), e.g. solver_batch=256")
+    ap.add_argument("--params", action="append", default=[], metavar="KEY=VALUE",
+                    help="with --formation: a [params] key of this tree's runs (repeatable), e.g. hold_radius=0.02")
     ap.add_argument("--step-order", type=int, nargs=2, metavar=("CLIENTS", "ROBOTS"),
                     help="cost of stepping independent clients client by client against round-robin")
     ap.add_argument("--loading", action="store_true",
                     help="time making a world and loading n robots (CPU ms per robot), fresh and again")
     ap.add_argument("--at-rest", action="store_true",
                     help="robot-time at rest in formation runs (to --timeouts' T2 or M2), and a sleeping robot's cost")
-    ap.add_argument("--shapes", nargs="*", default=["star"], help="with --at-rest: the shapes")
+    ap.add_argument("--rest-levers", action="store_true",
+                    help="formation runs to M2: the law as is, hold_radius = 0.02, and that with sleep_at_rest")
+    ap.add_argument("--shapes", nargs="*", default=["star"], help="with --at-rest, --rest-levers: the shapes")
     ap.add_argument("--seeds", type=int, default=1, help="with --at-rest: seeds 0 .. SEEDS - 1")
     ap.add_argument("--versus", action="append", default=[], metavar="KEY=VALUE",
                     help="with --formation: A/B of this tree's options, B adds these (e.g. workers=2)")
@@ -580,7 +627,7 @@ def make_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
     options, versus = key_values(args.set), key_values(args.versus)
-    if args.step_order or args.loading or args.formation or args.at_rest:
+    if args.step_order or args.loading or args.formation or args.at_rest or args.rest_levers:
         # --physics-hz and --iterations, when not the defaults, set this tree's world there too
         for key, value, default in (("physics_hz", args.physics_hz, 100.0),
                                     ("solver_iterations", args.iterations, 10)):

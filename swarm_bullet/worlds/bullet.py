@@ -33,6 +33,7 @@ figures and the profile behind them):
   loading (docs/physics.md, "Loading").
 - optional island anchors (``island_size`` robots per Bullet simulation island in each client, off
   by default; `bullet_engine.add_island_anchor`), the other way around the same scan.
+- optional sleeping robots at rest (``sleep_at_rest``, off by default; `bullet_engine.RestSleep`).
 - ``contactProcessingThreshold=0`` on every link. A positive body threshold (speculative
   contacts) made head-on paper-sim robots bounce apart, and it did not reduce tipping.
 - implicit cylinders (``URDF_USE_IMPLICIT_CYLINDER``): pybullet otherwise turns a URDF cylinder
@@ -67,6 +68,7 @@ from .bullet_engine import (
     GEAR,
     GROUND,
     BulletSettings,
+    RestSleep,
     add_island_anchor,
     open_direct,
     release_direct,
@@ -80,6 +82,7 @@ from .bullet_engine import (
     quat_mul,
     quat_rotate,
     quiet_stdout,
+    set_activation,
     yaw,
     yaw_quaternions,
 )
@@ -97,7 +100,8 @@ class BulletWorld(ContactSensing):
     pybullet), ``tilts()`` (angle between each robot's up axis and the vertical),
     ``freeze(mask)`` (frozen robots are held still by their wheel motors), ``step_wheels``
     (drive by wheel speeds directly, for tests and tuning), ``heights()``, ``k_omega``,
-    ``client`` (the first pybullet client's id: the only one up to ``robots_per_client`` robots).
+    ``client`` (the first pybullet client's id: the only one up to ``robots_per_client`` robots),
+    ``asleep()`` (the robots put to sleep, ``sleep_at_rest``).
 
     Options: ``settings`` (a `BulletSettings`) and/or its fields as keywords (``physics_hz=100``,
     ``k_omega=None`` (the transform's default 1 / (v_max dt), see `swarm_bullet.diff_drive`),
@@ -207,6 +211,9 @@ class BulletWorld(ContactSensing):
         self._body_top = 0.0                   # height of the body's top above the footprint
         self._anchors: list[list[int]] = []    # per client: island anchors (bullet_engine.add_island_anchor)
         self._links: dict[str, int] = {}       # link name -> link index of the robot URDF
+        self._sleep: RestSleep | None = None    # sleeping robots at rest (sleep_at_rest)
+        self._vel = None                       # (footprint velocities, angular velocities) read this period
+        self._pairs = None                     # this period's candidate contact pairs (bullet_contacts)
 
     # ------------------------------------------------------------------ setup
     def _setup_engine(self, cid: int) -> int:
@@ -358,10 +365,19 @@ class BulletWorld(ContactSensing):
         self._last_omega = np.zeros(n)
         self._contacts = []
         self._sent = (np.zeros(n), np.zeros(n))   # reset() set every wheel target to 0
+        self._start_sleep(n)
         self._read_poses()
         if self.gui:
             self._frame_camera(pos)
             p.configureDebugVisualizer(p.COV_ENABLE_RENDERING, 1, physicsClientId=self.client)
+
+    def _start_sleep(self, n: int) -> None:
+        s = self.settings
+        self._sleep = RestSleep(n, s.sleep_after, s.sleep_speed, self.profile) if s.sleep_at_rest else None
+
+    def asleep(self) -> np.ndarray:
+        """Which robots this world has put to sleep (``sleep_at_rest``; all False without it)."""
+        return np.zeros(self._n, dtype=bool) if self._sleep is None else self._sleep.asleep.copy()
 
     def _take_links(self, cid: int, body: int) -> None:
         """The wheel joints' indices and the link map, read off one loaded robot."""
@@ -426,6 +442,7 @@ class BulletWorld(ContactSensing):
         # (U1)-(U4), and U5 on the motion the robot really makes: its real planar velocity (a fast robot
         # that turns also skids sideways) gives its stopping distance at the braking deceleration
         foot, ang = self._foot_velocities() if self.settings.safety_limit else (None, None)
+        self._vel = (foot, ang) if foot is not None else None
         v, omega, wl, wr = drive_commands(
             f, self._head, self._pos, self.params, r_body=self.profile.r_body, dt=self.dt,
             safety_limit=self.settings.safety_limit, planar_velocity=None if foot is None else foot[:, :2],
@@ -449,6 +466,7 @@ class BulletWorld(ContactSensing):
         r, b = self.profile.wheel_radius, self.profile.wheel_separation
         self._last_v = 0.5 * r * (wl + wr)
         self._last_omega = r * (wr - wl) / b
+        self._vel = None
         self._send_wheels(wl, wr)
         self._run_physics()
 
@@ -457,6 +475,12 @@ class BulletWorld(ContactSensing):
         for cid, anchors in zip(self._cids, self._anchors):   # once per period, before its physics
             hold_anchors(cid, anchors)
         self._send_wheel_targets(wl, wr)
+        if self._sleep is not None:     # after the targets, in the order the workers use (bullet_host)
+            wake, sleep = self._sleep_plan(wl, wr)
+            robots = np.concatenate([wake, sleep])
+            set_activation(zip(np.asarray(self._cids)[self._owner[robots]].tolist(), self._bodies[robots].tolist(),
+                               [True] * len(wake) + [False] * len(sleep)), self._sleep.threshold)
+
 
     def _send_wheel_targets(self, wl: np.ndarray, wr: np.ndarray, force: np.ndarray | None = None) -> None:
         """Set the wheel motors' target speeds; a robot whose targets did not change is skipped
@@ -509,6 +533,8 @@ class BulletWorld(ContactSensing):
         owner, moving = self._next_owners(len(self._cids))
         if len(moving) == 0:
             return
+        if self._sleep is not None:
+            self._sleep.forget(moving)
         for pool in self._ghosts:     # ghosts are placed again by the next period's plan
             pool.keep_only(set())
         wheels = self._wheel_idx
@@ -581,6 +607,7 @@ class BulletWorld(ContactSensing):
         self._pos = foot[:, :2].copy()
         self._head = yaw(q)
         self._tree = None
+        self._pairs = None
 
     # ------------------------------------------------------------------ state
     @property

@@ -93,6 +93,11 @@ class ContactSensing:
         steps of h each, two robots at centre distance d can touch only if
         d <= 2 r_body + 2 (1.5 v_max s h + 0.02) + 0.01; s = substeps is the period's reach.
         """
+        if self._pairs is None:      # once per period (also wanted by the sleeping robots)
+            self._pairs = self._find_candidate_pairs()
+        return self._pairs
+
+    def _find_candidate_pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         none = np.zeros(0, dtype=int)
         if self._n < 2:
             return none, none, none
@@ -114,6 +119,17 @@ class ContactSensing:
         first = np.clip(np.ceil((d - slack) / per_step).astype(int) - 2, 0, self.substeps - 1)
         order = np.argsort(first, kind="stable")
         return i[order], j[order], first[order]
+
+    def _sleep_plan(self, wl: np.ndarray, wr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """This period's (robots to wake, robots to put to sleep), `bullet_engine.RestSleep`: the
+        contacts of the last period and the candidate pairs across clients go into it."""
+        foot, ang = self._vel if self._vel is not None else self._foot_velocities()
+        touching = np.zeros(self._n, dtype=bool)
+        touching[[i for c in self._contacts for i in (c.i, c.j)]] = True
+        i, j, _ = self._candidate_pairs()
+        cross = self._owner[i] != self._owner[j]
+        return self._sleep.update((wl == 0.0) & (wr == 0.0), foot, ang[:, 2], touching,
+                                  (i[cross], j[cross]), self._com_pos)
 
     def _plan_period(self) -> tuple[list[tuple[int, int, int, int, int]], np.ndarray, list[tuple]]:
         """The pair queries (i, j, body a, body b, client) of the period with their first steps,

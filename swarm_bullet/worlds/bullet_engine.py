@@ -135,6 +135,15 @@ class BulletSettings:
     # physics_hz. Default 0: a positive value made head-on paper-sim robots bounce apart and did
     # not reduce tipping (measured).
     body_contact_threshold: float | None = rule(0.0, lo=0.0, hi=1.0, help="m, speculative contact margin")
+    # Robots at rest sleep (Bullet's activation states, `RestSleep`): a robot whose wheel targets
+    # were exactly 0 for sleep_after control periods and that stands still (footprint speed and
+    # wheel rim speed of its spin read back below sleep_speed) is put to sleep, and woken by any
+    # nonzero target, by a robot of another client that could touch it (a ghost does not wake a
+    # sleeper), or when something moved it. A sleeping robot costs Bullet about a sixth of an awake
+    # one at rest (docs/physics.md, "Sleeping robots at rest"). Off by default.
+    sleep_at_rest: bool = rule(False, help="let robots at rest sleep (Bullet's activation states)")
+    sleep_after: int = rule(3, lo=1, hi=1_000_000, help="control periods of zero wheel targets before a robot sleeps")
+    sleep_speed: float = rule(0.005, lo=0.0, lo_open=True, hi=1.0, help="m/s; a robot slower than this stands still")
 
 
 SETTING_NAMES = tuple(f.name for f in fields(BulletSettings))
@@ -360,3 +369,86 @@ def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 def yaw(q: np.ndarray) -> np.ndarray:
     x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class RestSleep:
+    """Which robots sleep (``[bullet] sleep_at_rest``): Bullet's activation states, driven by the world.
+
+    Bullet puts a multibody to sleep by itself only when it may sleep (``ENABLE_SLEEPING``) and its
+    "motion" (the sum of the squares of its base's six velocity components and its joint speeds) stayed
+    below its ``sleepThreshold`` for 2 s; that would stop a slow robot that still has a command, so our
+    robots may sleep only while this class has put them to sleep. Each control period `update` takes
+    the period's wheel targets and the state read back, and returns the robots to wake and those to
+    put to sleep; `set_activation` makes the calls (one ``changeDynamics`` per robot that changes).
+
+    A robot sleeps once its wheel targets were exactly 0 for ``after`` periods (this one included),
+    it stands still (footprint speed and the rim speed of its spin, |omega| b / 2, below ``speed``)
+    and it touched nobody in the last period. It is woken by a nonzero target, when its pose changed
+    while it slept (something pushed it: Bullet unites the island of an awake robot whose bounding box
+    overlaps a sleeper's with the sleeper's, so the sleeper is simulated), and while a robot of
+    another client that is awake could touch it within the period (a candidate contact pair across
+    clients): the awake robot is a ghost in the sleeper's client, and a ghost is static, so it would
+    neither wake the sleeper nor be seen touching it there. A woken robot has its first physics step
+    of the period still asleep (Bullet activates its colliders at the end of that step): measured,
+    one physics step of latency (docs/physics.md).
+    """
+
+    def __init__(self, n: int, after: int, speed: float, profile) -> None:
+        self.after, self.speed = int(after), float(speed)
+        self.half_track = 0.5 * profile.wheel_separation
+        # Bullet's sleepThreshold for a sleeper: 4 x the most motion a robot still by `speed` can have
+        # (footprint, yaw rate 2 speed / b, both wheels at 2 speed / r), so that it stays asleep
+        # until something moves it
+        s, b, r = self.speed, profile.wheel_separation, profile.wheel_radius
+        self.threshold = 4.0 * (s * s + (2.0 * s / b) ** 2 + 2.0 * (2.0 * s / r) ** 2)
+        self.quiet = np.zeros(n, dtype=int)       # periods in a row with zero wheel targets
+        self.asleep = np.zeros(n, dtype=bool)
+        self.since = np.zeros(n, dtype=int)       # periods asleep before this one
+        self.rest = np.zeros((n, 3))              # the poses (centre of mass) after the last period
+        self.slept = 0                            # robot-periods asleep
+
+    def forget(self, robots: np.ndarray) -> None:
+        """``robots`` have new bodies (handed over to another client): awake, not yet quiet."""
+        self.asleep[robots] = False
+        self.quiet[robots] = 0
+        self.since[robots] = 0
+
+    def update(self, zero: np.ndarray, foot: np.ndarray, yaw_rate: np.ndarray, touching: np.ndarray,
+               cross: tuple[np.ndarray, np.ndarray], com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(robots to wake, robots to put to sleep) this period. ``zero``: wheel targets exactly 0;
+        ``foot``, ``yaw_rate``: footprint velocity (n, >= 2) and yaw rate read back; ``touching``: in a
+        contact last period; ``cross``: (i, j) candidate contact pairs across clients; ``com``: the
+        poses (centre of mass, (n, 3)) now."""
+        self.quiet = np.where(zero, self.quiet + 1, 0)
+        moved = self.asleep & (self.since >= 1) & np.any(com != self.rest, axis=1)
+        speed = np.hypot(foot[:, 0], foot[:, 1])
+        still = (speed < self.speed) & (np.abs(yaw_rate) * self.half_track < self.speed)
+        asleep = (self.asleep & zero & ~moved) | (
+            ~self.asleep & (self.quiet >= self.after) & still & ~touching)
+        i, j = cross
+        while len(i):       # no sleeper beside an awake robot of another client (a chain wakes in turn)
+            woken = np.concatenate([i[asleep[i] & ~asleep[j]], j[asleep[j] & ~asleep[i]]])
+            if len(woken) == 0:
+                break
+            asleep[woken] = False
+        wake, sleep = np.flatnonzero(self.asleep & ~asleep), np.flatnonzero(~self.asleep & asleep)
+        self.since = np.where(asleep & self.asleep, self.since + 1, 0)
+        self.asleep = asleep
+        self.rest = com.copy()
+        self.slept += int(asleep.sum())
+        return wake, sleep
+
+
+WAKE = p.ACTIVATION_STATE_WAKE_UP | p.ACTIVATION_STATE_DISABLE_SLEEPING
+SLEEP = p.ACTIVATION_STATE_ENABLE_SLEEPING | p.ACTIVATION_STATE_SLEEP
+
+
+def set_activation(calls, threshold: float) -> None:
+    """Wake (True) or put to sleep (False) each (client, body, wake) of ``calls``, in that order; a
+    sleeper may sleep (Bullet's ``canSleep``) with ``threshold`` as its sleepThreshold, a woken robot
+    may not sleep by itself."""
+    for cid, body, wake in calls:
+        if wake:
+            p.changeDynamics(body, -1, activationState=WAKE, physicsClientId=cid)
+        else:
+            p.changeDynamics(body, -1, activationState=SLEEP, sleepThreshold=threshold, physicsClientId=cid)

@@ -24,7 +24,7 @@ import numpy as np
 
 from .bullet_contacts import ghost_touches, touching_robots
 from .bullet_schedule import PeriodSteps, SourcePoses
-from .bullet_engine import hold_anchors, inertial_frame, p, quiet_stdout
+from .bullet_engine import hold_anchors, inertial_frame, p, quiet_stdout, set_activation
 from .bullet_regions import GhostPool, capture_state, ghost_shape
 
 
@@ -122,6 +122,9 @@ class RegionHost:
         for c, cid in self.cid.items():
             hold_anchors(cid, self.anchors[c])
         self._targets(*job["targets"])
+        wake, sleep, threshold = job["activation"]      # after the targets, as in one process
+        set_activation([(self.cid[self.where[r]], self.body[r], up) for rs, up in ((wake, True), (sleep, False))
+                        for r in rs], threshold)
         ghosts = []
         for c, pool in self.pools.items():
             ghosts += [(s0, job["src"][r], r, c, g, job["com0"].get(r))

@@ -172,6 +172,7 @@ class ParallelBulletWorld(BulletWorld):
         self._frozen = np.zeros(n, dtype=bool)
         self._last_v, self._last_omega = np.zeros(n), np.zeros(n)
         self._sent = (np.zeros(n), np.zeros(n))
+        self._start_sleep(n)
         self._take_states([r["state"] for r in replies])
         self._read_poses()
 
@@ -195,8 +196,10 @@ class ParallelBulletWorld(BulletWorld):
         loads, forced = self._hand_over_workers()
         wl, wr = np.asarray(wl, dtype=float), np.asarray(wr, dtype=float)
         changed = np.flatnonzero((wl != self._sent[0]) | (wr != self._sent[1]))
-        self._pending = (loads, forced, changed, wl, wr)
         self._sent = (wl.copy(), wr.copy())
+        none = np.zeros(0, dtype=int)
+        wake, sleep = (none, none) if self._sleep is None else self._sleep_plan(wl, wr)
+        self._pending = (loads, forced, changed, wl, wr, wake, sleep)
 
     def _hand_over_workers(self) -> tuple[list[list], np.ndarray]:
         """Hand-overs as `BulletWorld._hand_over`: every worker parks its ghosts and removes its
@@ -206,6 +209,8 @@ class ParallelBulletWorld(BulletWorld):
         owner, moving = self._next_owners(self._k)
         if len(moving) == 0:
             return none
+        if self._sleep is not None:
+            self._sleep.forget(moving)
         old_w = self._worker_of[self._owner[moving]]
         replies = self._pool.call_all("leave", [(moving[old_w == w].tolist(),) for w in range(count)])
         states = {r: s for reply in replies for r, s in reply.items()}
@@ -220,7 +225,7 @@ class ParallelBulletWorld(BulletWorld):
     def _jobs(self, i, j, first, polled: bool, use_global: bool) -> tuple[list[dict], list[set[int]]]:
         """The period's job for every worker (with its share of `round_schedule`'s rounds), and
         for each worker the robots of other workers whose poses its ghosts need."""
-        loads, forced, changed, wl, wr = self._pending
+        loads, forced, changed, wl, wr, wake, sleep = self._pending
         count, own, ws = self._pool.count, self._owner, self._worker_of
         needs = ghost_needs(i, j, first, own, self._k)
         exports = [{} for _ in range(count)]
@@ -242,11 +247,13 @@ class ParallelBulletWorld(BulletWorld):
             clients = np.flatnonzero(ws == w)
             f = forced[ws[own[forced]] == w]
             t = changed[ws[own[changed]] == w]
+            mine = [wake[ws[own[wake]] == w].tolist(), sleep[ws[own[sleep]] == w].tolist()]
             here = ws[own[i]] == w if polled else np.zeros(len(i), dtype=bool)
             jobs.append({
                 "loads": loads[w],
                 "forced": (f.tolist(), self._sent[0][f].tolist(), self._sent[1][f].tolist()),
                 "targets": (t.tolist(), wl[t].tolist(), wr[t].tolist()),
+                "activation": (mine[0], mine[1], self._sleep.threshold if self._sleep else 0.0),
                 "needs": {int(c): needs[c] for c in clients if needs[c]},
                 "src": {r: int(own[r]) for c in clients for r in needs[c]},
                 "pairs": list(zip(i[here].tolist(), j[here].tolist(), first[here].tolist())),
