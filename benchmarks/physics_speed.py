@@ -41,6 +41,15 @@ both below 1, 3 and 10 mm/s, and among the robots within 2 cm of a target; then 
 robots at rest, awake and put to sleep by Bullet's activation states (docs/physics.md, "Sleeping
 robots at rest").
 
+``--rest-levers`` runs formation runs to M2 (``--shapes``, ``--n``, ``--seeds`` from ``--seed-from``) with
+the law as is (a), with ``[params] hold_radius = 0.02`` (b) and with that and ``[bullet]
+sleep_at_rest`` (c), alternated (``--runs``: which of them): CPU s per simulated s and to M2, M2,
+contacts, smallest pair distance, robot-time asleep. ``--params KEY=VALUE`` sets a [params] key of
+this tree's ``--formation`` runs:
+
+    python benchmarks/physics_speed.py --rest-levers --n 200 350 --shapes star dna --seeds 3 --timeouts 1 120
+    python benchmarks/physics_speed.py --formation --n 350 --timeouts 1 120 --baseline /tmp/old --params hold_radius=0.02 --set sleep_at_rest=true
+
 ``--physics-hz`` and ``--iterations`` set the physics rate and the solver iterations per physics
 step: of both trees' worlds in the random-command runs, of this tree's world only (as ``--set``)
 with ``--formation``, ``--loading`` and ``--step-order``:
@@ -397,16 +406,16 @@ REST_LEVERS = {"a: as is": ({}, {}), "b: hold 0.02": ({"hold_radius": 0.02}, {})
                "c: hold 0.02 + sleep": ({"hold_radius": 0.02}, {"sleep_at_rest": True})}
 
 
-def rest_levers(ns, shapes, seeds: int, timeouts, options: dict) -> list[dict]:
+def rest_levers(ns, shapes, seeds, timeouts, options: dict, runs: str = "abc") -> list[dict]:
     """Formation runs to M2 (or T2) with the law as is (a), with ``hold_radius = 0.02`` (b), and with
-    it and ``sleep_at_rest`` (c), the three alternated per shape, n and seed: CPU s per simulated s
+    it and ``sleep_at_rest`` (c) (those of ``runs``), alternated per shape, n and seed: CPU s per simulated s
     from T1 on, CPU s from T1 to the end (M2), M2, contacts, min pair distance, robot-time asleep."""
     t1, t2 = timeouts
     rows = []
     print(f"formation runs (paper-sim, start around) to M2 or {t2:g} s; CPU timed from {t1:g} s")
     print(f"{'run':>22} {'cpu/sim s':>9} {'cpu to M2':>9} {'M2 s':>7} {'contacts':>8} {'min dist':>8} {'asleep':>7}")
-    for shape, n, seed in product(shapes, ns, range(max(1, seeds))):
-        for label, (params, extra) in REST_LEVERS.items():
+    for shape, n, seed in product(shapes, ns, seeds):
+        for label, (params, extra) in ((k, v) for k, v in REST_LEVERS.items() if k[0] in runs):
             r = formation_run(n, t2, shape=shape, seed=seed, options={**options, **extra}, mark=t1, params=params)
             row = {"shape": shape, "n": n, "seed": seed, "run": label, "cost": r["cost"], "cpu_to_end_s": r["cpu_from_mark_s"],
                    "m2_s": r["m2_s"], "contacts": r["contacts"], "min_pair_distance": r["min_pair_distance"],
@@ -550,8 +559,8 @@ def other_mode(args, options: dict, versus: dict) -> int:
         return 0
     if args.rest_levers:
         quick = args.quick and args.n == [10, 50, 200, 350]
-        rows = rest_levers([20] if quick else args.n, args.shapes, 1 if quick else args.seeds,
-                           (0.5, 1.5) if quick else args.timeouts, options)
+        rows = rest_levers([20] if quick else args.n, args.shapes, range(args.seed_from, args.seed_from + (
+            1 if quick else args.seeds)), (0.5, 1.5) if quick else args.timeouts, options, args.runs)
         print(json.dumps({"benchmark": "physics_speed", "mode": "rest_levers", "options": options, "load_average":
                           list(os.getloadavg()), "runs": rows}))
         return 0
@@ -616,6 +625,8 @@ def make_parser() -> argparse.ArgumentParser:
     ap.add_argument("--rest-levers", action="store_true",
                     help="formation runs to M2: the law as is, hold_radius = 0.02, and that with sleep_at_rest")
     ap.add_argument("--shapes", nargs="*", default=["star"], help="with --at-rest, --rest-levers: the shapes")
+    ap.add_argument("--runs", default="abc", help="with --rest-levers: which of the runs a, b, c")
+    ap.add_argument("--seed-from", type=int, default=0, help="with --rest-levers: the first seed")
     ap.add_argument("--seeds", type=int, default=1, help="with --at-rest: seeds 0 .. SEEDS - 1")
     ap.add_argument("--versus", action="append", default=[], metavar="KEY=VALUE",
                     help="with --formation: A/B of this tree's options, B adds these (e.g. workers=2)")

@@ -149,3 +149,58 @@ def test_a_crowd_with_sleepers_is_the_same_with_workers_bit_for_bit():
 def test_bad_sleep_options_name_their_key(key, value):
     with pytest.raises(InputError, match=f"bullet.{key}"):
         BulletWorld(PAPER, **{key: value})
+
+
+def test_a_scenario_with_hold_radius_and_sleeping_converges_and_repeats_exactly(tmp_path):
+    """Through the runner: `[params] hold_radius` and `[bullet] sleep_at_rest`, the same summary twice,
+    robots asleep on their targets, and the scenario file's keys checked."""
+    import tomllib
+
+    from swarm_bullet.runner import run_scenario
+    from swarm_bullet.scenario import parse_scenario
+    from swarm_bullet.worlds import bullet_engine
+
+    csv = tmp_path / "targets.csv"
+    csv.write_text("x,y\n" + "\n".join(f"{x},{y}" for x, y in [(0.0, 0.0), (0.6, 0.0), (1.2, 0.0), (0.6, 0.6)]) + "\n")
+    text = f"""
+name = "sleepers"
+seed = 1
+world = "bullet"
+robot = "turtlebot3-burger"
+preset = "paper-experiment"
+[params]
+hold_radius = 0.02
+[bullet]
+sleep_at_rest = true
+[swarm]
+n = 4
+margin = 1.0
+[[stages]]
+shape = "{csv}"
+spacing = 0.6
+timeout = 60
+"""
+    slept = []
+    update = bullet_engine.RestSleep.update
+
+    def counted(self, *args):
+        out = update(self, *args)
+        slept.append(int(self.asleep.sum()))
+        return out
+
+    bullet_engine.RestSleep.update = counted
+    try:
+        sc = parse_scenario(tomllib.loads(text), "sleepers.toml")
+        runs = [run_scenario(sc, progress=False)[0] for _ in range(2)]
+    finally:
+        bullet_engine.RestSleep.update = update
+    for summary in runs:
+        summary.pop("wall_time_s", None)
+        for stage in summary["stages"]:
+            stage.pop("wall_time_s", None)
+    assert runs[0] == runs[1]
+    stage = runs[0]["stages"][0]
+    assert stage["converged"] and stage["robot_contacts"] == 0
+    assert max(slept) >= 1
+    with pytest.raises(InputError, match="sleepers.toml: bullet.sleep_after"):
+        parse_scenario(tomllib.loads(text.replace("sleep_at_rest = true", "sleep_after = 0")), "sleepers.toml")
