@@ -427,7 +427,7 @@ def rest_levers(ns, shapes, seeds, timeouts, options: dict, runs: str = "abc") -
     return rows
 
 
-def versus_speed(ns, timeouts, repeat, options, versus) -> list[dict]:
+def versus_speed(ns, timeouts, repeat, options, versus, params=None) -> list[dict]:
     """Wall-clock cost per simulated second of formation runs with ``options`` (A) and with
     ``options`` + ``versus`` (B), alternately in this process (e.g. versus = {"workers": 2}: the
     workers' CPU time is not this process's, so the comparison is by wall clock)."""
@@ -441,8 +441,8 @@ def versus_speed(ns, timeouts, repeat, options, versus) -> list[dict]:
     for n in ns:
         a, b = [], []
         for _ in range(max(1, repeat)):
-            a.append(formation_run(n, t2, options=options, mark=t1))
-            b.append(formation_run(n, t2, options=both, mark=t1))
+            a.append(formation_run(n, t2, options=options, mark=t1, params=params))
+            b.append(formation_run(n, t2, options=both, mark=t1, params=params))
         ratios = [x["wall_cost"] / y["wall_cost"] for x, y in zip(a, b)]
         same = all(x["final_m1"] == y["final_m1"] and x["contacts"] == y["contacts"]
                    and x["min_pair_distance"] == y["min_pair_distance"] for x, y in zip(a, b))
@@ -582,7 +582,7 @@ def other_mode(args, options: dict, versus: dict) -> int:
     timeouts = [0.3, 0.8] if args.quick else args.timeouts
     ns = [10] if args.quick and args.n == [10, 50, 200, 350] else args.n
     if versus:
-        rows = versus_speed(ns, timeouts, args.repeat, options, versus)
+        rows = versus_speed(ns, timeouts, args.repeat, options, versus, key_values(args.params))
     else:
         rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options, args.split, key_values(args.params))
     try:
