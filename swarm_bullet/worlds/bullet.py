@@ -481,7 +481,6 @@ class BulletWorld(ContactSensing):
             set_activation(zip(np.asarray(self._cids)[self._owner[robots]].tolist(), self._bodies[robots].tolist(),
                                [True] * len(wake) + [False] * len(sleep)), self._sleep.threshold)
 
-
     def _send_wheel_targets(self, wl: np.ndarray, wr: np.ndarray, force: np.ndarray | None = None) -> None:
         """Set the wheel motors' target speeds; a robot whose targets did not change is skipped
         (pybullet keeps a motor's target until it is set again: the same physics), unless
