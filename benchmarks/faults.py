@@ -7,6 +7,8 @@
     python benchmarks/faults.py --failures --shapes star,dna --seeds 40   # scenarios/faults_failures.toml
     python benchmarks/faults.py --conditions "latency 0.3 s" --late-fields hop_count --seeds 6 --no-demo
                                                        # latency on the hop counts only (a diagnostic)
+    python benchmarks/faults.py --controller task-swap --conditions "fault-free,all with radio 1.2 m" --no-demo
+                                                       # a baseline under the same faults (a reference)
 
 Conditions (the stated values): latency 0.3 s; clock jitter 0.2; radio range 1.5 m (r_s is 1.7 m);
 bursty loss (20 % loss, mean burst 5 cycles); a 3 cm localisation bias; 5 robots rebooting at t = 12 s;
@@ -19,6 +21,12 @@ Then the paper's experiment, R -> A -> L with 10 TurtleBot3 Burgers in the bulle
 (scenarios/ral.toml), under the experiment's own conditions: 10 Hz control, 0.1 s latency, 5 mm
 localisation noise, 20 % clock jitter; per seed each stage's M2 and the contacts. A final JSON line
 holds every figure.
+
+`--controller`: another controller of the package with its own paper-sim preset (`--params` then override
+its parameters). A controller that declares no broadcast state (`hungarian`, `task-swap`: its handshakes
+complete within one cycle) cannot take the faults that act on messages; they are left out of every
+condition for it (`MESSAGE_FAULTS`, printed), and the localisation rule applies only where the
+controller has a `localisation_margin`.
 
 `--failures`: instead, the shipped `faults_failures` scenario (10 % of the robots fail at t = 10 s,
 220 targets for n = 200) with each shape, over the seeds: converged / trials, median and max M2,
@@ -33,7 +41,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 
@@ -57,21 +65,36 @@ CONDITIONS["all with radio 1.2 m"] = {**CONDITIONS["all together"], "comm_range"
 #: keeps 2 b more air between two bodies as sensed, which covers the pair's error (each fix off by up to b)
 LOCALISATION_RULE = "params.localisation_margin = faults.localisation_bias"
 EXPERIMENT = {"latency": 0.1, "localisation_noise": 0.005, "clock_jitter": 0.2}
+#: faults that act on broadcasts: a controller without broadcast state cannot take them (--controller)
+MESSAGE_FAULTS = ("latency", "message_loss", "loss_burst")
+CONDITIONS["all with radio 1.2 m, no latency or loss"] = {
+    k: v for k, v in CONDITIONS["all with radio 1.2 m"].items() if k not in MESSAGE_FAULTS}
+
+
+def message_faults_left_out(controller: str) -> tuple[str, ...]:
+    """The fault keys `controller` cannot take (it declares no broadcast state), left out of its conditions."""
+    from swarm_bullet.controllers import CONTROLLERS
+
+    return () if CONTROLLERS[controller].broadcast_fields else MESSAGE_FAULTS
 
 
 def _trial(job):
-    shape, condition, world, n, seed, timeout, overrides, late_fields = job
+    shape, condition, world, n, seed, timeout, overrides, late_fields, *controller = job
+    from swarm_bullet.controllers import CONTROLLERS
     from swarm_bullet.faults import parse_faults
     from swarm_bullet.faults_injector import FaultInjector
     from swarm_bullet.runner import run_scenario
     from swarm_bullet.scenario import load_scenario
 
     FaultInjector.late_fields = late_fields          # --late-fields (None: every broadcast field is late)
-
-    sc = load_scenario("fig5_star.toml", seed=seed)
-    faults = parse_faults(CONDITIONS[condition], n, "benchmarks/faults.py")
+    controller = controller[0] if controller else "meanshift"
+    sc = load_scenario("fig5_star.toml", seed=seed, overrides={"controller": controller})
+    left_out = message_faults_left_out(controller)
+    faults = parse_faults({k: v for k, v in CONDITIONS[condition].items() if k not in left_out}, n,
+                          "benchmarks/faults.py")
     params = dict(sc.params)
-    if faults.localisation_bias > 0:                # the law is told the fixes' known error (LOCALISATION_RULE)
+    told = "localisation_margin" in {f.name for f in fields(CONTROLLERS[controller].params_type)}
+    if faults.localisation_bias > 0 and told:       # the law is told the fixes' known error (LOCALISATION_RULE)
         params["localisation_margin"] = faults.localisation_bias
     params.update(overrides)
     sc = replace(sc, world=world, n=n, record_every=1e9, faults=faults, name=f"{shape}-{condition}", params=params,
@@ -201,6 +224,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--params", default="{}", help="JSON overrides of the law's parameters (ablations), "
                     "applied after the localisation rule")
+    ap.add_argument("--controller", default="meanshift", help="the controller to run (a reference: its own "
+                    "paper-sim preset; message faults left out where it has no broadcasts)")
     ap.add_argument("--failures", action="store_true", help="the faults_failures scenario (m > n) per shape and seed")
     ap.add_argument("--quick", action="store_true", help="star, n = 20, one seed, 30 s; the demo's first stage")
     args = ap.parse_args(argv)
@@ -225,10 +250,13 @@ def main(argv=None) -> int:
         conditions = ["fault-free"] + conditions
     params = json.loads(args.params)
     late = _late_fields(args.late_fields)
+    left_out = message_faults_left_out(args.controller)
+    if left_out:
+        print(f"controller {args.controller}: no broadcast state, so every condition leaves out {list(left_out)}")
     t0 = time.perf_counter()
     cells, demo = [], []
     if not args.demo_only:
-        jobs = [(s, c, args.world, args.n, seed, args.timeout, params, late) for s in shapes
+        jobs = [(s, c, args.world, args.n, seed, args.timeout, params, late, args.controller) for s in shapes
                 for c in conditions for seed in range(args.first_seed, args.first_seed + args.seeds)]
         cells = _table(map_jobs(_trial, jobs, args.workers), shapes, conditions)
     if not args.no_demo:
@@ -244,7 +272,8 @@ def main(argv=None) -> int:
         print(f"  {ok}/{len(demo)} converged; longest stage {worst} s; contacts {sum(r['contacts'] for r in demo)}")
     wall = time.perf_counter() - t0
     print(f"wall time {wall:.1f} s with {args.workers} worker(s)")
-    print(json.dumps({"benchmark": "faults", "world": args.world, "n": args.n, "seeds": args.seeds,
+    print(json.dumps({"benchmark": "faults", "controller": args.controller, "faults_left_out": list(left_out),
+                      "world": args.world, "n": args.n, "seeds": args.seeds,
                       "first_seed": args.first_seed, "late_fields": None if late is None else sorted(late),
                       "timeout_s": args.timeout, "wall_s": round(wall, 1), "params": params,
                       "localisation_rule": LOCALISATION_RULE, "cells": cells,

@@ -291,3 +291,20 @@ def test_meanshift_hears_broadcasts_only_within_the_radio_range():
     assert heard_pairs(nb) is nb
     heard = heard_pairs(nb, 1.5)
     assert list(zip(heard.i, heard.j)) == [(0, 1), (1, 0)] and np.all(heard.dist <= 1.5)
+
+
+def test_the_faults_benchmark_runs_a_baseline_without_the_message_faults_it_cannot_take():
+    """benchmarks/faults.py --controller: task-swap declares no broadcast state, so latency and loss (which
+    would raise InputError for it) are left out of its conditions; the law keeps them."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import faults as bench
+
+    assert bench.message_faults_left_out("task-swap") == bench.MESSAGE_FAULTS
+    assert bench.message_faults_left_out("meanshift") == ()
+    no_messages = bench.CONDITIONS["all with radio 1.2 m, no latency or loss"]
+    assert no_messages["comm_range"] == 1.2 and not set(no_messages) & set(bench.MESSAGE_FAULTS)
+    row = bench._trial(("star", "all with radio 1.2 m", "kinematic", 12, 0, 2.0, {}, None, "task-swap"))
+    assert row["condition"] == "all with radio 1.2 m" and row["min_dist"] > 0     # ran, where latency would raise

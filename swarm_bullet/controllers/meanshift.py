@@ -56,6 +56,7 @@ from .meanshift_density import LivePairs, live_pairs, local_density, weight
 from .meanshift_commit import keep_shifting
 from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
+from .meanshift_sequence import sequence_init, sequence_update, with_given_up
 from .meanshift_spares import law_targets
 from .meanshift_unheard import with_unheard_sources
 from .meanshift_capture import capture_and_shift, capture_gains, follow_shifts, hold_on_target, nearest_holder
@@ -210,6 +211,9 @@ class MeanShiftParams:
                               "stops there (a goal tolerance) instead of closing the last error; 0 = off")
     # meanshift_capture.hold_on_target: a wheeled robot turns a sideways error into a spin in place and orbits its
     # target (diff_drive.unicycle_commands' spiral); below the stage tolerance, so M2 is unaffected
+    hop_sequence: int = rule(0, lo=0, hi=1000, help="cycles; > 0: hop counts carry their blocked source's time "
+                             "stamp; a robot whose stamp has not advanced in this many cycles drops it; 0 = off")
+    # meanshift_sequence.py (DSDV-like): a vanished blocked robot's field is dropped instead of counted up
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
 
@@ -265,7 +269,7 @@ class MeanShiftParams:
                        shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False,
                        slide_below=0.0, own_memory=False, hop_age=False, spare_targets=0.0,
                        vacancy_claims=False, escape_waits_closing=0, explore_memory=0.0,
-                       vacancy_poison=False, unheard_sources=False, explore_unheard=0.0)
+                       vacancy_poison=False, unheard_sources=False, explore_unheard=0.0, hop_sequence=0)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -303,6 +307,9 @@ class MeanShiftState:
     taken_stamp: np.ndarray | None = None  # a broadcast) and (n,) when it was issued; None: off
     seen_taken: np.ndarray | None = None  # (n, m) when each robot last saw each target taken (explore_memory;
     #                                       its own memory, not a broadcast; -inf: never; None: off)
+    source_stamp: np.ndarray | None = None   # hop_sequence (broadcasts): (n,) time and (n,) robot of the blocked
+    source_id: np.ndarray | None = None      # source the hop count comes from; (n, 5) the robot's own memory
+    source_memory: np.ndarray | None = None  # (meanshift_sequence); None: off
 
 
 def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Generator) -> MeanShiftState:
@@ -330,6 +337,7 @@ def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Ge
         seen_taken=np.full((n, len(tree.data)), -np.inf) if params.resolved().explore_memory > 0 else None,
         **(notice_fields((np.full(n, complex(np.nan, np.nan)), np.full(n, -np.inf)), n)
            if params.resolved().vacancy_poison else {}),
+        **(sequence_init(n) if params.resolved().hop_sequence > 0 else {}),
     )
 
 
@@ -436,7 +444,10 @@ def hop_inputs(heard: NeighbourPairs, nb: NeighbourPairs, P: np.ndarray, state: 
         capture = p.capture_fraction * state.spacing if p.capture_fraction > 0 else p.delta_1
         pairs, sources = with_unheard_sources(heard, nb, P, state.target_tree, sensed.comm_range, capture, p.r_s,
                                               p.unheard_cut_hops, p.unheard_cut_paths)
-    return (pairs, *hop_counts(pairs, state.hop_count, n, p, aged_by(state.hop_stamp, pairs, sensed, p), sources))
+    aged = aged_by(state.hop_stamp, pairs, sensed, p)
+    if p.hop_sequence > 0:                                                  # given-up sources read h_j = n
+        aged = with_given_up(aged, pairs, state, n)
+    return (pairs, *hop_counts(pairs, state.hop_count, n, p, aged, sources))
 
 
 def pair_weights(live: LivePairs, grad: np.ndarray, is_blocked: np.ndarray | None, p: MeanShiftParams
@@ -574,6 +585,10 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         live = drop_covered_targets(live, P, Q, active, p.r_s, 2 * p.r_body + p.body_clearance)
     h_new, w, grad, gnorm, cos = roles_and_weights(P, hop_heard, h_own, h_prev_j, h_min, h_common, live, blocked,
                                              has_targets, n, p)             # (7)-(10), (15)
+    sequence = {}
+    if p.hop_sequence > 0 and state.source_memory is not None:             # a vanished source is dropped
+        h_new, sequence = sequence_update(h_new, has_targets, hop_heard, h_prev_j, h_min, state, float(sensed.t), n,
+                                          p.hop_sequence)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
     seen, notices = flow_observations(P, heard, state, ri, tk, live, free, sensed, n, p)   # target_flow
@@ -616,7 +631,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     return v, MeanShiftState(hop_count=h_new, vacancy_hop=reports.hop, vacancy_at=reports.at,
                              vacancy_stamp=reports.stamp, escaping=escaping, capturing=capturing, shifting=shifting,
                              target_tree=state.target_tree, spacing=state.spacing, seen_taken=seen,
-                             **notice_fields(notices, n),
+                             **notice_fields(notices, n), **sequence,
                              shift_goal=None if goal is None else np.where(shifting, goal, -1),
                              hop_stamp=np.full(n, float(sensed.t)) if p.hop_age else None,
                              **(own_memory_of(h_new, reports) if p.own_memory else {}))
@@ -681,5 +696,5 @@ SPEC = ControllerSpec(
     name="meanshift", params_type=MeanShiftParams, presets=PRESETS, init=init, step=step, make_params=make_params,
     # every per-robot field of MeanShiftState is what the robot broadcast (message loss acts on them)
     broadcast_fields=("hop_count", "hop_stamp", "vacancy_hop", "vacancy_at", "vacancy_stamp", "escaping", "capturing", "shifting",
-                      "taken_at", "taken_stamp"),
+                      "taken_at", "taken_stamp", "source_stamp", "source_id"),
 )
