@@ -31,11 +31,12 @@ def _relay(n, blocked_until, cycles, stall_limit, latency=0, second_source=None)
     throughout), every broadcast `latency` cycles late; the hop counts per cycle."""
     pairs, p = _chain(n), ms.MeanShiftParams(hop_sequence=stall_limit)
     state = ms.MeanShiftState(hop_count=np.full(n, n), vacancy_hop=None, vacancy_at=None, vacancy_stamp=None,
-                              escaping=None, capturing=None, shifting=None, target_tree=None, **sequence_init(n))
+                              escaping=None, capturing=None, shifting=None, target_tree=None,
+                              hop_stamp=np.full(n, -np.inf), **sequence_init(n))
     sent, rows = [state] * (latency + 1), []
     for c in range(cycles):
         heard = replace(state, hop_count=sent[0].hop_count, source_stamp=sent[0].source_stamp,
-                        source_id=sent[0].source_id)
+                        source_id=sent[0].source_id, hop_stamp=sent[0].hop_stamp)
         aged = with_given_up(None, pairs, heard, n) if stall_limit else None
         h_j, h_min, h_common = ms.hop_counts(pairs, heard.hop_count, n, p, aged)
         blocked = np.zeros(n, bool)
@@ -45,8 +46,9 @@ def _relay(n, blocked_until, cycles, stall_limit, latency=0, second_source=None)
         h_new = np.where(blocked, 0, h_common).astype(np.int64)
         extra = {}
         if stall_limit:
-            h_new, extra = sequence_update(h_new, np.ones(n, bool), pairs, h_j, h_min, heard, c * DT, n, stall_limit)
-        state = replace(state, hop_count=h_new, **extra)
+            h_new, extra = sequence_update(h_new, np.ones(n, bool), pairs, h_j, h_min, heard, c * DT, DT, n,
+                                           stall_limit)
+        state = replace(state, hop_count=h_new, hop_stamp=np.full(n, c * DT), **extra)
         sent = sent[1:] + [state]
         rows.append(h_new)
     return np.array(rows)
@@ -59,15 +61,16 @@ def test_a_live_source_keeps_its_field_however_late_the_relay(latency):
     assert (rows[60:] == np.arange(8)).all()
 
 
-@pytest.mark.parametrize("latency", [0, 3])
-def test_a_vanished_sources_field_is_dropped_instead_of_counted_up(latency):
-    n, gone = 40, 60                                                    # a field counts up to n = 40
+def test_a_vanished_sources_field_is_dropped_instead_of_counted_up_when_the_relay_is_late():
+    n, gone, latency = 40, 60, 3                                        # a field counts up to n = 40
     off = _relay(n, gone, 200, stall_limit=0, latency=latency)
     on = _relay(n, gone, 200, stall_limit=4, latency=latency)
     late = gone + 6 + 8 * (latency + 1)                                 # the stall, then 8 relays
     near = slice(0, 6)
     assert (off[late, near] < n).all() and (off[late, near] > np.arange(6)).all()   # without it: counting up
     assert (on[late:, near] == n).all()                                 # with it: no source, so no gradient
+    # with one-cycle-old broadcasts nobody hears late: the field counts up as without the rule
+    np.testing.assert_array_equal(_relay(n, gone, 200, stall_limit=4), _relay(n, gone, 200, stall_limit=0))
 
 
 def test_after_a_vanished_source_the_chain_waits_for_the_live_one_without_a_phantom_gradient():
@@ -114,3 +117,28 @@ def test_the_stamps_are_broadcasts_the_fault_layer_delays_and_off_changes_nothin
     # what the others acted on at cycle 5 was broadcast 3 cycles late: robot 5's stamp of cycle 1
     assert np.nanmax(np.where(np.isfinite(heard.source_stamp), heard.source_stamp, np.nan)) == pytest.approx(DT)
     assert set(heard.source_id[:5]) <= {5, -1} and (state.source_id[:5] == 5).any()
+
+
+def test_with_one_cycle_old_broadcasts_nothing_changes_though_sources_vanish(monkeypatch):
+    """Fault-free (every broadcast one cycle old) nobody hears late, so no source is dropped and the run is the
+    same step by step as without the field; with the lateness test bypassed the same run does change (sources
+    vanish in it, and their fields would be dropped)."""
+    from swarm_bullet.controllers import meanshift_sequence as seq
+    from swarm_bullet.placement import start_positions
+    from swarm_bullet.shapes import make_shape
+
+    Q = make_shape("star", 30, 1.0).targets
+    P0, _ = start_positions(Q, 30, 0, "around")
+
+    def run(p):
+        P, rng = P0.copy(), np.random.default_rng(0)
+        state = ms.init(30, Q, p, rng)
+        for k in range(80):
+            v, state = ms.step(Sensed(P, Q, DT, DT * k), state, p, rng)
+            P = P + DT * v
+        return P
+
+    off, on = run(ms.MeanShiftParams()), run(ms.MeanShiftParams(hop_sequence=2))
+    np.testing.assert_array_equal(off, on)
+    monkeypatch.setattr(seq, "hears_late", lambda pairs, stamp, t, dt, n: np.ones(n, bool))
+    assert not np.array_equal(off, run(ms.MeanShiftParams(hop_sequence=2)))

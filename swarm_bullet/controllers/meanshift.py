@@ -212,7 +212,8 @@ class MeanShiftParams:
     # meanshift_capture.hold_on_target: a wheeled robot turns a sideways error into a spin in place and orbits its
     # target (diff_drive.unicycle_commands' spiral); below the stage tolerance, so M2 is unaffected
     hop_sequence: int = rule(0, lo=0, hi=1000, help="cycles; > 0: hop counts carry their blocked source's time "
-                             "stamp; a robot whose stamp has not advanced in this many cycles drops it; 0 = off")
+                             "stamp; a robot that hears late and whose stamp has not advanced in this many cycles "
+                             "drops the source; 0 = off")
     # meanshift_sequence.py (DSDV-like): a vanished blocked robot's field is dropped instead of counted up
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
@@ -332,7 +333,7 @@ def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Ge
         target_tree=tree,
         shift_goal=np.full(n, -1, dtype=np.int64),
         **(own_memory_init(n) if params.resolved().own_memory else {}),
-        hop_stamp=np.full(n, -np.inf) if params.resolved().hop_age else None,
+        hop_stamp=np.full(n, -np.inf) if params.resolved().hop_age or params.resolved().hop_sequence else None,
         spacing=spacing,
         seen_taken=np.full((n, len(tree.data)), -np.inf) if params.resolved().explore_memory > 0 else None,
         **(notice_fields((np.full(n, complex(np.nan, np.nan)), np.full(n, -np.inf)), n)
@@ -587,8 +588,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                                              has_targets, n, p)             # (7)-(10), (15)
     sequence = {}
     if p.hop_sequence > 0 and state.source_memory is not None:             # a vanished source is dropped
-        h_new, sequence = sequence_update(h_new, has_targets, hop_heard, h_prev_j, h_min, state, float(sensed.t), n,
-                                          p.hop_sequence)
+        h_new, sequence = sequence_update(h_new, has_targets, hop_heard, h_prev_j, h_min, state, float(sensed.t),
+                                          float(sensed.dt), n, p.hop_sequence)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
     seen, notices = flow_observations(P, heard, state, ri, tk, live, free, sensed, n, p)   # target_flow
@@ -633,7 +634,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                              target_tree=state.target_tree, spacing=state.spacing, seen_taken=seen,
                              **notice_fields(notices, n), **sequence,
                              shift_goal=None if goal is None else np.where(shifting, goal, -1),
-                             hop_stamp=np.full(n, float(sensed.t)) if p.hop_age else None,
+                             hop_stamp=np.full(n, float(sensed.t)) if p.hop_age or p.hop_sequence else None,
                              **(own_memory_of(h_new, reports) if p.own_memory else {}))
 
 

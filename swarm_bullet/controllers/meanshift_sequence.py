@@ -18,8 +18,9 @@ hop count carries a sequence number of its source:
 Everything here is a robot's own memory or a broadcast that passes through the fault layer like the hop count
 itself (latency, loss, the radio), read only over the heard pairs. Clocks: the stamps are times of the
 robots' clocks, assumed synchronised (as the vacancy reports' stamps are). With one-cycle-old broadcasts and no
-loss a live source's stamp advances every cycle, so the rule acts only on a vanished source's field, after
-`hop_sequence` cycles.
+loss a live source's stamp advances every cycle, so the rule would act only on a vanished source's field, after
+`hop_sequence` cycles; it acts only where a robot hears late (`hears_late`: its freshest heard hop count is
+more than 1.5 control periods old), so runs with one-cycle-old broadcasts are unchanged.
 """
 
 from __future__ import annotations
@@ -48,7 +49,8 @@ def given_up(pairs: NeighbourPairs, source_stamp: np.ndarray, source_id: np.ndar
     """Per heard pair (i, j): whether j's hop count carries the source robot i gave up, with a stamp no newer
     than the one it gave up (eq. (7) then reads h_j = n)."""
     i, j = pairs.i, pairs.j
-    return (source_id[j] == memory[i, DROPPED_ID]) & (source_stamp[j] <= memory[i, DROPPED_STAMP])
+    dropped = memory[i, DROPPED_ID]
+    return (dropped >= 0) & (source_id[j] == dropped) & (source_stamp[j] <= memory[i, DROPPED_STAMP])
 
 
 def relayed_source(pairs: NeighbourPairs, h_prev_j: np.ndarray, h_min: np.ndarray, source_stamp: np.ndarray,
@@ -65,12 +67,26 @@ def relayed_source(pairs: NeighbourPairs, h_prev_j: np.ndarray, h_min: np.ndarra
     return stamp, ident
 
 
+def hears_late(pairs: NeighbourPairs, hop_stamp: np.ndarray | None, t: float, dt: float, n: int) -> np.ndarray:
+    """Per robot: whether even its freshest heard hop count broadcast is older than 1.5 control periods (by the
+    time it was computed, `hop_stamp`): latency, or every neighbour's messages lost. With broadcasts one
+    cycle old (the paper's lock-step case) nobody does."""
+    if hop_stamp is None:
+        return np.ones(n, bool)
+    freshest = np.full(n, -np.inf)
+    np.maximum.at(freshest, pairs.i, hop_stamp[pairs.j])
+    return t - freshest > 1.5 * dt
+
+
 def sequence_update(h_new: np.ndarray, has_targets: np.ndarray, pairs: NeighbourPairs, h_prev_j: np.ndarray,
-                    h_min: np.ndarray, state, t: float, n: int, stall_limit: int) -> tuple[np.ndarray, dict]:
+                    h_min: np.ndarray, state, t: float, dt: float, n: int, stall_limit: int
+                    ) -> tuple[np.ndarray, dict]:
     """This cycle's h_i (n where a source is given up) and the new stamp broadcasts and memory.
 
     A robot that sees no target keeps its h_i (Algorithm 1, line 2) and its stamp; a blocked robot stamps
-    itself; the others relay (`relayed_source`) and count the cycles their stamp has not advanced."""
+    itself; the others relay (`relayed_source`) and count the cycles their stamp has not advanced. Only a
+    robot that `hears_late` gives a source up: with fresh broadcasts a vanished source's field counts up one
+    hop per cycle, as fast as any relay, and the law is left as it is."""
     memory = state.source_memory.copy()
     stamp, ident = relayed_source(pairs, h_prev_j, h_min, state.source_stamp, state.source_id, n)
     blocked = has_targets & (h_new == 0)
@@ -85,6 +101,8 @@ def sequence_update(h_new: np.ndarray, has_targets: np.ndarray, pairs: Neighbour
     best = np.where(same, np.maximum(memory[:, OWN_STAMP], stamp), stamp)   # the freshest of this source so far
     stall = np.where(keep, memory[:, STALL], np.where(relaying & ~advanced, memory[:, STALL] + 1, 0.0))
     drop = relaying & (stall > stall_limit)
+    if drop.any():
+        drop &= hears_late(pairs, state.hop_stamp, t, dt, n)
     if drop.any():
         memory[drop, DROPPED_STAMP] = best[drop]
         memory[drop, DROPPED_ID] = ident[drop]
