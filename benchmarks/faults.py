@@ -67,8 +67,11 @@ LOCALISATION_RULE = "params.localisation_margin = faults.localisation_bias"
 EXPERIMENT = {"latency": 0.1, "localisation_noise": 0.005, "clock_jitter": 0.2}
 #: faults that act on broadcasts: a controller without broadcast state cannot take them (--controller)
 MESSAGE_FAULTS = ("latency", "message_loss", "loss_burst")
-CONDITIONS["all with radio 1.2 m, no latency or loss"] = {
+#: a reference condition, not run by default: what the faults that need no messages cost (every controller can
+#: take them)
+CONDITIONS["all with radio 1.2 m without latency or loss"] = {
     k: v for k, v in CONDITIONS["all with radio 1.2 m"].items() if k not in MESSAGE_FAULTS}
+DEFAULT_CONDITIONS = [c for c in CONDITIONS if c != "all with radio 1.2 m without latency or loss"]
 
 
 def message_faults_left_out(controller: str) -> tuple[str, ...]:
@@ -209,7 +212,8 @@ def _late_fields(text: str | None) -> frozenset | None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--shapes", default=",".join(SHAPES))
-    ap.add_argument("--conditions", default=",".join(CONDITIONS), help="comma-separated names of CONDITIONS")
+    ap.add_argument("--conditions", default=",".join(DEFAULT_CONDITIONS), help="comma-separated names of CONDITIONS "
+                    "(default: all but the reference condition without latency or loss)")
     ap.add_argument("--world", default="kinematic")
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--seeds", type=int, default=10)

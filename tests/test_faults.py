@@ -304,7 +304,8 @@ def test_the_faults_benchmark_runs_a_baseline_without_the_message_faults_it_cann
 
     assert bench.message_faults_left_out("task-swap") == bench.MESSAGE_FAULTS
     assert bench.message_faults_left_out("meanshift") == ()
-    no_messages = bench.CONDITIONS["all with radio 1.2 m, no latency or loss"]
+    no_messages = bench.CONDITIONS["all with radio 1.2 m without latency or loss"]
     assert no_messages["comm_range"] == 1.2 and not set(no_messages) & set(bench.MESSAGE_FAULTS)
+    assert all("," not in c for c in bench.CONDITIONS)                 # --conditions is comma-separated
     row = bench._trial(("star", "all with radio 1.2 m", "kinematic", 12, 0, 2.0, {}, None, "task-swap"))
     assert row["condition"] == "all with radio 1.2 m" and row["min_dist"] > 0     # ran, where latency would raise
