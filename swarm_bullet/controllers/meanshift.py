@@ -212,9 +212,8 @@ class MeanShiftParams:
     # meanshift_capture.hold_on_target: a wheeled robot turns a sideways error into a spin in place and orbits its
     # target (diff_drive.unicycle_commands' spiral); below the stage tolerance, so M2 is unaffected
     hop_sequence: int = rule(0, lo=0, hi=1000, help="cycles; > 0: hop counts carry their blocked source's time "
-                             "stamp; a robot that hears late and whose stamp has not advanced in this many cycles "
-                             "drops the source; 0 = off")
-    # meanshift_sequence.py (DSDV-like): a vanished blocked robot's field is dropped instead of counted up
+                             "stamp; a robot that hears late and whose stamp has not advanced for this many cycles "
+                             "drops the source (meanshift_sequence, DSDV-like: not counted up); 0 = off")
     capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
                                           # neighbours (the pairwise bound alone keeps the pair apart)
 
@@ -299,8 +298,8 @@ class MeanShiftState:
     #                                       its own memory (shift_commit), not a broadcast
     own_hop: np.ndarray | None = None     # (n,) int: h_i as the robot itself computed it last cycle (own_memory;
     #                                       not a broadcast, so never late or lost); None: read hop_count
-    hop_stamp: np.ndarray | None = None   # (n,) time the robot computed the hop_count it broadcast (hop_age;
-    #                                       None: not stamped)
+    hop_stamp: np.ndarray | None = None   # (n,) time the robot computed the hop_count it broadcast (hop_age,
+    #                                       hop_sequence; None: not stamped)
     own_vacancy_hop: np.ndarray | None = None    # the robot's own last vacancy report (own_memory), likewise:
     own_vacancy_at: np.ndarray | None = None     # as vacancy_hop, vacancy_at, vacancy_stamp
     own_vacancy_stamp: np.ndarray | None = None
