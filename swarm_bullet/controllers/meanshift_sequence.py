@@ -11,13 +11,15 @@ hop count carries a sequence number of its source:
 - any other robot relays the freshest stamp (and its source) among the heard neighbours j that give its
   minimum h_j in (7);
 - a robot whose relayed stamp has not advanced beyond the freshest it relayed from that source for more than
-  `hop_sequence` of its own control cycles reads its source as gone (a live blocked robot re-stamps every cycle, and a relay chain passes each new stamp on,
-  however late): it broadcasts h_i = n with no source, and from then on ignores hop counts that carry that
-  source with a stamp no newer than the one it gave up (a source that blocks again stamps newer ones).
+  `hop_sequence` of its own control cycles reads its source as gone (a live blocked robot re-stamps every
+  cycle, and a relay chain passes each new stamp on, however late): it broadcasts h_i = n with no source,
+  and from then on ignores hop counts that carry that source with a stamp no newer than the one it gave up
+  (a source that blocks again stamps newer ones).
 
 Everything here is a robot's own memory or a broadcast that passes through the fault layer like the hop count
 itself (latency, loss, the radio), read only over the heard pairs. Clocks: the stamps are times of the
-robots' clocks, assumed synchronised (as the vacancy reports' stamps are). With one-cycle-old broadcasts and no
+robots' clocks, assumed synchronised (as the vacancy reports' stamps are); `source_id` assumes each robot
+has an identity it can put in a message (its radio address). With one-cycle-old broadcasts and no
 loss a live source's stamp advances every cycle, so the rule would act only on a vanished source's field, after
 `hop_sequence` cycles; it acts only where a robot hears late (`hears_late`: its freshest heard hop count is
 more than 1.5 control periods old), so runs with one-cycle-old broadcasts are unchanged.
