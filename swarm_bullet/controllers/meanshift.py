@@ -52,7 +52,7 @@ from scipy.spatial import cKDTree
 from ..errors import InputError
 from ..validation import check_value, rule
 from .base import ControllerSpec, Sensed, make_params_for
-from .meanshift_density import LivePairs, live_pairs, local_density, weight
+from .meanshift_density import LivePairs, live_pairs, local_density, targets_in_q, weight
 from .meanshift_commit import keep_shifting
 from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
@@ -568,16 +568,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                                                saturate=True, with_holder=p.capture_unique)   # (4)-(6)
     holder = holder[0] if holder else None                                  # is i the nearest robot to q_k?
     sensed_targets = SensedTargets(ri, tk, td, p.r_s, state.target_tree, holder)
-    if p.target_margin > 0:                                                 # Q_i: targets within r_s - margin
-        in_q = td <= p.r_s - p.target_margin
-        ri, tk, td, density = ri[in_q], tk[in_q], td[in_q], density[in_q]
-        occupied = None if occupied is None else occupied[in_q]
-        holder = None if holder is None else holder[in_q]
-    has_targets = np.zeros(n, bool)
-    has_targets[ri] = True                                                  # |Q_i| != 0
-    blocked = None                                                          # "no-weight": decided with the weights
-    if p.blocked_rule == "occupied":                                        # eq. (6), over every pair of Q_i
-        blocked = has_targets & (np.bincount(ri, weights=(~occupied).astype(float), minlength=n) == 0)
+    ri, tk, td, density, holder, has_targets, blocked = targets_in_q(ri, tk, td, density, occupied, holder, n, p)
     h_prev, (h_own, own_report) = state.hop_count, own_reads(state, p)    # the neighbours' h_j; i's own h_i
     hop_heard, h_prev_j, h_min, h_common = hop_inputs(heard, nb, P, state, sensed, n, p)   # (7)
     live = live_pairs(P, Q, ri, tk, td, density, n, p, holder)
