@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import sys
 import time
 
@@ -108,22 +107,14 @@ def _run_and_write(scenario, args, *, gif: bool = False) -> None:
           f"loading and the outputs); results in {args.out}/")
 
 
-@contextlib.contextmanager
 def native_stdout_to_stderr(enabled: bool):
     """While on, what C code writes to stdout (file descriptor 1) goes to stderr: pybullet's GUI prints its
     OpenGL vendor from its render thread, at a moment of its own, and stdout keeps only our own lines."""
     if not enabled:
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(1)
-    os.dup2(2, 1)
-    try:
-        yield
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, 1)
-        os.close(saved)
+        return contextlib.nullcontext()
+    from .worlds.bullet_engine import redirect_fd
+
+    return redirect_fd(1, 2)
 
 
 def _failing_stage(scenario, message: str) -> str:

@@ -28,8 +28,9 @@ except OSError:  # pragma: no cover
 
 
 @contextmanager
-def quiet_fd(fd: int):
-    """Silence C-level output on file descriptor `fd` (1: stdout, 2: stderr) for the block."""
+def redirect_fd(fd: int, target: int | None = None):
+    """Send C-level output on file descriptor `fd` (1: stdout, 2: stderr) to the descriptor `target`
+    for the block, or nowhere (None)."""
     stream = sys.stdout if fd == 1 else sys.stderr
     try:
         stream.flush()
@@ -40,16 +41,26 @@ def quiet_fd(fd: int):
     except OSError:
         yield
         return
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, fd)
+    sink = os.open(os.devnull, os.O_WRONLY) if target is None else None
+    os.dup2(target if sink is None else sink, fd)
     try:
         yield
     finally:
+        try:
+            stream.flush()
+        except Exception:
+            pass
         if _libc is not None:
             _libc.fflush(None)
         os.dup2(saved, fd)
         os.close(saved)
-        os.close(devnull)
+        if sink is not None:
+            os.close(sink)
+
+
+def quiet_fd(fd: int):
+    """Silence C-level output on file descriptor `fd` (1: stdout, 2: stderr) for the block."""
+    return redirect_fd(fd)
 
 
 def quiet_stdout():
