@@ -294,14 +294,13 @@ def test_freshest_relay_matches_brute_force():
 def test_literal_overrides_every_open_choice():
     tweaked = ms.MeanShiftParams(variant="literal", self_in_neighbourhood=False, blocked_rule="no-weight",
                                  density_rule="closer", gradient_hop="broadcast", speed_bound="pairwise",
-                                 distance_bandwidth=0.7, capture=True, vacancy_speed=1.0, target_margin=0.3,
-                                 capture_priority=True, vacancy_queue=True, vacancy_guidance=True,
+                                 distance_bandwidth=0.7, capture=True, vacancy_speed=1.0, vacancy_guidance=True,
                                  vacancy_memory=True)
     r = tweaked.resolved()
     assert (r.self_in_neighbourhood, r.blocked_rule, r.density_rule, r.gradient_hop, r.speed_bound) == \
         (True, "occupied", "all", "updated", "paper")
-    assert (r.distance_bandwidth, r.capture, r.vacancy_speed, r.target_margin) == (0.0, False, 0.0, 0.0)
-    assert not (r.capture_priority or r.vacancy_queue or r.vacancy_guidance or r.vacancy_memory)
+    assert (r.distance_bandwidth, r.capture, r.vacancy_speed) == (0.0, False, 0.0)
+    assert not (r.vacancy_guidance or r.vacancy_memory)
     # and the two readings really differ in behaviour on the same input
     P = np.array([[0.0, 0.0], [0.6, 0.0]])
     Q = np.array([[0.0, 0.0], [1.0, 0.0]])
@@ -314,7 +313,7 @@ def test_literal_overrides_every_open_choice():
 
 @pytest.mark.parametrize("overrides", [{"sigma": -1.0}, {"rho_0": 0.0}, {"variant": "wrong"},
                                        {"vacancy_relay": "x"}, {"bound_margin": 1.5}, {"r_s": 0.2},
-                                       {"target_margin": 5.0}, {"no_such_param": 1}, {"kappa_c": float("nan")}])
+                                       {"no_such_param": 1}, {"kappa_c": float("nan")}])
 def test_bad_params_raise_input_error(overrides):
     with pytest.raises(InputError):
         ms.make_params("paper-sim", overrides)

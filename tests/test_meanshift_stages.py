@@ -124,12 +124,10 @@ def test_guidance_eq12_eq13_heads_for_the_nearest_target_at_kappa_a():
     assert np.allclose(v, [[-1.2, -1.6], [0, 0], [-2.0, 0.0]])
 
 
-def _state(n, hop, at, stamp, escaping=None, capturing=None):
+def _state(n, hop, at, stamp):
     return ms.MeanShiftState(hop_count=np.full(n, n), vacancy_hop=np.array(hop), vacancy_at=np.array(at, float),
-                             vacancy_stamp=np.array(stamp, float),
-                             escaping=np.zeros(n, bool) if escaping is None else np.array(escaping),
-                             capturing=np.zeros(n, bool) if capturing is None else np.array(capturing), shifting=np.zeros(n, bool),
-                             target_tree=None)
+                             vacancy_stamp=np.array(stamp, float), escaping=np.zeros(n, bool),
+                             capturing=np.zeros(n, bool), shifting=np.zeros(n, bool), target_tree=None)
 
 
 def test_vacancy_relay_moves_a_report_one_hop_per_cycle_and_keeps_its_stamp():
@@ -150,18 +148,15 @@ def test_vacancy_relay_moves_a_report_one_hop_per_cycle_and_keeps_its_stamp():
     assert stale.hop[1] == 3 and np.isnan(stale.at[1]).all()               # older than the TTL: dropped
 
 
-def test_vacancy_escape_heads_for_the_report_and_queue_waits_behind_a_nearer_robot():
-    P = np.array([[0.0, 0.0], [1.0, 0.0]])
-    at = np.array([[-3.0, 0.0], [-3.0, 0.0]])
-    reports = vac.VacancyReports(np.array([2, 2]), at, np.zeros(2), at @ [1, 1j])
-    nb = ms.NeighbourPairs(np.array([0, 1]), np.array([1, 0]), np.array([1.0, 1.0]),
-                           np.array([-1.0 + 0j, 1.0 + 0j]))
-    state = _state(2, [2, 2], at, [0.0, 0.0], escaping=[True, True])
+def test_vacancy_escape_heads_for_the_report_only_for_stuck_robots_that_hold_one():
+    P = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]])
+    at = np.array([[-3.0, 0.0], [-3.0, 0.0], [np.nan, np.nan]])
+    reports = vac.VacancyReports(np.array([2, 2, 3]), at, np.array([0.0, 0.0, -np.inf]), at @ [1, 1j])
     p = ms.MeanShiftParams()
-    e = vac.vacancy_escape(P, reports, np.array([True, True]), state, nb, 2, p)
-    assert np.allclose(e, [[-2.0, 0.0], [-2.0, 0.0]])
-    e = vac.vacancy_escape(P, reports, np.array([True, True]), state, nb, 2, ms.MeanShiftParams(vacancy_queue=True))
-    assert np.allclose(e, [[-2.0, 0.0], [0.0, 0.0]])                       # robot 1 waits behind robot 0
+    e = vac.vacancy_escape(P, reports, np.array([True, True, True]), 3, p)
+    assert np.allclose(e, [[-2.0, 0.0], [-2.0, 0.0], [0.0, 0.0]])           # at vacancy_speed; no report: still
+    e = vac.vacancy_escape(P, reports, np.array([False, True, True]), 3, p)
+    assert np.allclose(e, [[0.0, 0.0], [-2.0, 0.0], [0.0, 0.0]])            # a robot that is not stuck: no escape
 
 
 def test_yield_to_capturers_drops_only_the_push_into_a_capturing_neighbour():

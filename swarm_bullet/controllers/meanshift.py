@@ -121,18 +121,9 @@ class MeanShiftParams:
                                           # report ages one cycle per hop, so this also caps how far it travels
                                           # (3 s = 30 hops left blocked robots in mazes without any report; 10 s
                                           # left one maze robot, n = 350, 100 hops from the last vacancy)
-    vacancy_drop_in_range: bool = False   # "stamped": a robot with no free target drops a report of a vacancy inside
-                                          # its own range (it sees it as taken). Off: 5-10 % slower clean runs when on
-                                          # (the robots that drop it idle), no measurable gain under failures
-                                          # (docs/controller.md, "dna at n = 50")
     vacancy_skip_seen: bool = rule(True, help="a robot does not adopt a report of a vacancy inside its own range")
     # (it sees that target taken, or it would report it itself): it takes the next freshest report instead;
     # without it, loops of stuck robots relay a taken target among themselves until the TTL
-    target_margin: float = 0.0            # m; Q_i = targets within r_s - target_margin, so every robot within delta_1
-                                          # of a target in Q_i is in N_i (else a target at 1.68 m whose occupant sits
-                                          # at 1.72 m looks free); 0 = the paper's Q_i
-    vacancy_queue: bool = False           # a stuck robot waits while a neighbour that headed for the same vacancy
-                                          # last cycle is nearer to it (one robot at a time goes for a vacancy)
     vacancy_memory: bool = True           # the robot is its own relay candidate: with no neighbour holding a report
                                           # it keeps its last one (aged one hop per cycle) instead of forgetting it
     vacancy_guidance: bool = True         # a robot that sees no target but holds a vacancy report heads for it
@@ -214,8 +205,6 @@ class MeanShiftParams:
     hop_sequence: int = rule(0, lo=0, hi=1000, help="cycles; > 0: hop counts carry their blocked source's time "
                              "stamp; a robot that hears late and whose stamp has not advanced for this many cycles "
                              "drops the source (meanshift_sequence, DSDV-like: not counted up); 0 = off")
-    capture_priority: bool = False        # a capturing robot ignores the avoidance push (16) of non-capturing
-                                          # neighbours (the pairwise bound alone keeps the pair apart)
 
     def __post_init__(self) -> None:
         hints = typing.get_type_hints(type(self))
@@ -227,7 +216,7 @@ class MeanShiftParams:
             if not np.isfinite(value) or value <= 0:
                 raise InputError(f"params.{name} must be > 0, got {value}")
         for name in ("r_avoid", "delta_1", "omega_1", "omega_2", "kappa_a", "kappa_rho", "kappa_c",
-                     "distance_bandwidth", "vacancy_speed", "vacancy_ttl", "target_margin", "capture_fraction",
+                     "distance_bandwidth", "vacancy_speed", "vacancy_ttl", "capture_fraction",
                      "bound_clearance"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
@@ -244,8 +233,6 @@ class MeanShiftParams:
             raise InputError(f"params.speed_bound must be 'paper', 'pairwise' or 'slide', got {self.speed_bound!r}")
         if self.vacancy_relay not in ("hop", "stamped"):
             raise InputError(f"params.vacancy_relay must be 'hop' or 'stamped', got {self.vacancy_relay!r}")
-        if self.target_margin >= self.r_s:
-            raise InputError(f"params.target_margin ({self.target_margin}) must be below r_s ({self.r_s})")
         if not 0 < self.bound_margin <= 1:
             raise InputError(f"params.bound_margin must be in (0, 1], got {self.bound_margin}")
         if 2 * self.r_body >= self.r_s:
@@ -263,7 +250,6 @@ class MeanShiftParams:
             return self
         return replace(self, self_in_neighbourhood=True, blocked_rule="occupied", gradient_hop="updated",
                        speed_bound="paper", density_rule="all", distance_bandwidth=0.0, vacancy_speed=0.0, capture=False,
-                       target_margin=0.0, capture_priority=False, vacancy_queue=False,
                        vacancy_guidance=False, vacancy_memory=False, escape_yields=False, vacancy_skip_seen=False,
                        shift_follow=False, capture_gain=0.0, capture_unique=False,
                        shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False,
@@ -568,7 +554,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                                                saturate=True, with_holder=p.capture_unique)   # (4)-(6)
     holder = holder[0] if holder else None                                  # is i the nearest robot to q_k?
     sensed_targets = SensedTargets(ri, tk, td, p.r_s, state.target_tree, holder)
-    ri, tk, td, density, holder, has_targets, blocked = targets_in_q(ri, tk, td, density, occupied, holder, n, p)
+    has_targets, blocked = targets_in_q(ri, occupied, n, p)
     h_prev, (h_own, own_report) = state.hop_count, own_reads(state, p)    # the neighbours' h_j; i's own h_i
     hop_heard, h_prev_j, h_min, h_common = hop_inputs(heard, nb, P, state, sensed, n, p)   # (7)
     live = live_pairs(P, Q, ri, tk, td, density, n, p, holder)
@@ -645,12 +631,12 @@ def relay_and_escape(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarra
     reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report, free)
     if notices is not None:
         reports = poison_reports(reports, *notices, P, heard, state, float(sensed.t), n, p.vacancy_ttl,
-                                 p.r_s - p.target_margin)
+                                 p.r_s)
     if p.vacancy_claims:
-        reports = spread_claims(reports, P, heard, state, float(sensed.t), n, p.vacancy_ttl, p.r_s - p.target_margin)
+        reports = spread_claims(reports, P, heard, state, float(sensed.t), n, p.vacancy_ttl, p.r_s)
     # no positive weight, or (vacancy_guidance) no target in view: (T & ~W) | ~T is ~(T & W)
     stuck = ~(has_targets & positive) if p.vacancy_guidance else has_targets & ~positive
-    escape = vacancy_escape(P, reports, stuck, state, heard, n, p)
+    escape = vacancy_escape(P, reports, stuck, n, p)
     if p.escape_waits_closing > 0 or seen_taken is not None:
         escape = flow_escape(escape, reports, state.vacancy_hop if own_report is None else own_report.hop,
                              has_targets & ~positive, (has_targets & ~positive) | ~has_targets, P, Q, seen_taken,
@@ -664,13 +650,11 @@ def relay_and_escape(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarra
 def avoided_pairs(nb: NeighbourPairs, capturing: np.ndarray, active: np.ndarray, p: MeanShiftParams,
                   failed: bool | None = None) -> np.ndarray | None:
     """Which neighbour pairs the avoidance (16) sums over (None: every pair within r_avoid):
-    `capture_priority` leaves out a capturing robot's non-capturing neighbours, `capture_past_failed`
-    a capturing robot's failed neighbours (`failed`: whether that applies, if already known)."""
-    include = ~(capturing[nb.i] & ~capturing[nb.j]) if p.capture_priority else None
+    `capture_past_failed` leaves out a capturing robot's failed neighbours (`failed`: whether that applies,
+    if already known)."""
     if (p.capture_past_failed and not active.all()) if failed is None else failed:
-        past = ~(capturing[nb.i] & ~active[nb.j])
-        include = past if include is None else include & past
-    return include
+        return ~(capturing[nb.i] & ~active[nb.j])
+    return None
 
 
 def own_memory_of(h_new: np.ndarray, reports: VacancyReports) -> dict:

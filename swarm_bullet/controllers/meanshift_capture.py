@@ -168,7 +168,7 @@ def follow_shifts(P: np.ndarray, Q: np.ndarray, heard: NeighbourPairs, nb: Neigh
     d = np.hypot(o.real, o.imag)
     g = as_complex(grad)[i]
     cos = (o.real * g.real + o.imag * g.imag) / np.maximum(gnorm[i] * d, 1e-12)
-    ok = ((d > p.delta_1) & (d <= min(1.5 * spacing + 1e-9, p.r_s - p.target_margin))
+    ok = ((d > p.delta_1) & (d <= min(1.5 * spacing + 1e-9, p.r_s))
           & (cos >= cos_of_degrees(p.shift_angle))).nonzero()[0]
     if not len(ok):
         return

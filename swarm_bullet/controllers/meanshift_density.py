@@ -187,18 +187,14 @@ def live_pairs(P: np.ndarray, Q: np.ndarray, ri: np.ndarray, tk: np.ndarray, td:
     return LivePairs(ri, tk, td[live], density[live], w_local, offset, None if holder is None else holder[live])
 
 
-def targets_in_q(ri: np.ndarray, tk: np.ndarray, td: np.ndarray, density: np.ndarray, occupied: np.ndarray | None,
-                 holder: np.ndarray | None, n: int, p: MeanShiftParams) -> tuple:
-    """Q_i (the sensed targets, within r_s - target_margin if set), which robots have |Q_i| != 0, and
-    "blocked" by test (6) when blocked_rule is "occupied" (None: "no-weight" decides it with the weights)."""
-    if p.target_margin > 0:                                                 # Q_i: targets within r_s - margin
-        in_q = td <= p.r_s - p.target_margin
-        ri, tk, td, density = ri[in_q], tk[in_q], td[in_q], density[in_q]
-        occupied = None if occupied is None else occupied[in_q]
-        holder = None if holder is None else holder[in_q]
+def targets_in_q(ri: np.ndarray, occupied: np.ndarray | None, n: int, p: MeanShiftParams
+                 ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Which robots have |Q_i| != 0 (`ri`: the robot of each sensed (robot, target) pair, Q_i the targets
+    within r_s), and "blocked" by test (6) when blocked_rule is "occupied" (None: "no-weight" decides it
+    with the weights)."""
     has_targets = np.zeros(n, bool)
     has_targets[ri] = True                                                  # |Q_i| != 0
     blocked = None
     if p.blocked_rule == "occupied":                                        # eq. (6), over every pair of Q_i
         blocked = has_targets & (np.bincount(ri, weights=(~occupied).astype(float), minlength=n) == 0)
-    return ri, tk, td, density, holder, has_targets, blocked
+    return has_targets, blocked

@@ -93,7 +93,7 @@ def heard_value(values: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
 
 
 class SensedTargets(NamedTuple):
-    """Every (robot, target) pair within r_s, in no order (meanshift.sense: Q_i before any target_margin),
+    """Every (robot, target) pair within r_s, in no order (meanshift.sense: every robot's Q_i),
     and the target tree it came from."""
 
     robot: np.ndarray

@@ -105,7 +105,7 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
     if p.vacancy_skip_seen:
         # a report of a vacancy inside i's own range is one i sees taken (else i would see it free and report
         # it itself): no candidate, so i adopts the next freshest instead of chasing it
-        limit = (p.r_s - p.target_margin) ** 2
+        limit = p.r_s ** 2
         z = as_complex(P)
         to = at_broadcast[cj] - z[ci]
         seen = to.real * to.real + to.imag * to.imag <= limit              # nan (no report): not seen
@@ -127,14 +127,9 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
     else:
         at_r = at_broadcast[index]
         stamp_r = freshest if stamped else state.vacancy_stamp[index]
-    at_x, at_y = at_r.real, at_r.imag
-    valid = (relay_hop < n) & np.isfinite(at_x)
+    valid = (relay_hop < n) & np.isfinite(at_r.real)
     if stamped:
         valid &= stamp_r >= t_now - p.vacancy_ttl - 1e-9
-        if p.vacancy_drop_in_range:
-            # a robot that sees no free target discards a report of a vacancy within its own range Q_i
-            in_range = np.hypot(at_x - P[:, 0], at_y - P[:, 1]) <= p.r_s - p.target_margin  # nan: False
-            valid &= ~in_range
     invalid = ~valid
     hop = relay_hop + 1                                                     # valid: relay_hop + 1 <= n
     np.putmask(hop, invalid, n)
@@ -148,22 +143,12 @@ def vacancy_relay(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, 
     return VacancyReports(hop, at_z.view(float).reshape(n, 2), stamp, at_z)
 
 
-def vacancy_escape(P: np.ndarray, reports: VacancyReports, stuck: np.ndarray, state: MeanShiftState,
-                   heard: NeighbourPairs, n: int, p: MeanShiftParams) -> np.ndarray:
-    """The escape velocity: each `stuck` robot that holds a report heads for it at vacancy_speed.
-
-    `vacancy_queue`: a stuck robot waits while a neighbour that headed for the same vacancy last cycle
-    (its broadcast "escaping" and report) is nearer to it."""
+def vacancy_escape(P: np.ndarray, reports: VacancyReports, stuck: np.ndarray, n: int, p: MeanShiftParams
+                   ) -> np.ndarray:
+    """The escape velocity: each `stuck` robot that holds a report heads for it at vacancy_speed."""
     escape = np.zeros((n, 2))
     at_z = reports.at_z
     stuck = stuck & np.isfinite(at_z.real)
-    ni, nj = heard.i, heard.j
-    if p.vacancy_queue and len(ni):
-        vacancy_at = reports.at
-        same = state.escaping[nj] & np.all(np.abs(state.vacancy_at[nj] - vacancy_at[ni]) < 1e-9, axis=1)
-        ahead = same & (np.linalg.norm(P[nj] - vacancy_at[ni], axis=1) < np.linalg.norm(P[ni] - vacancy_at[ni], axis=1))
-        waiting = np.bincount(ni, weights=ahead, minlength=n) > 0
-        stuck &= ~waiting
     stuck = stuck.nonzero()[0]
     to_vacancy = at_z[stuck] - as_complex(P)[stuck]
     rows = (p.vacancy_speed * to_vacancy.view(float).reshape(-1, 2)

@@ -75,7 +75,7 @@ def avoidance_velocity(positions: np.ndarray, ni: np.ndarray, nj: np.ndarray, nd
                        offsets: np.ndarray | None = None) -> np.ndarray:
     """Eq. (16): kappa_c * sum over neighbours j with d_ij <= r_avoid of (r_avoid - d_ij) / d_ij (p_i - p_j).
 
-    `include` (one bool per pair) leaves pairs out of the sum (meanshift's capture_priority);
+    `include` (one bool per pair) leaves pairs out of the sum (meanshift's capture_past_failed);
     `offsets`: p_i - p_j per pair (neighbour_pairs(..., offsets=True)), else computed from `positions`.
     """
     close = nd <= r_avoid

@@ -225,7 +225,7 @@ def flow_observations(P: np.ndarray, heard: NeighbourPairs, state: Any, sensed_r
         memory = np.full((n, len(state.target_tree.data)), -np.inf)          # never seen taken
     seen = None if memory is None else remember_taken(memory, sensed_robot, sensed_target, live, free, t_now)
     notices = taken_notices(P, heard, state, live, free, t_now, n, p.vacancy_ttl,
-                            p.r_s - p.target_margin) if p.vacancy_poison and p.vacancy_speed > 0 else None
+                            p.r_s) if p.vacancy_poison and p.vacancy_speed > 0 else None
     return seen, notices
 
 
