@@ -95,27 +95,3 @@ def test_unheard_sources_change_nothing_when_every_sensed_robot_is_heard():
     np.testing.assert_array_equal(paths[0], paths[1])
     np.testing.assert_array_equal(paths[0], paths[2])
     assert not ms.MeanShiftParams(variant="literal", unheard_sources=True).resolved().unheard_sources
-
-
-def _loop(p, radio, steps=40, seed=3):
-    Q = np.array([[x, y] for x in range(4) for y in range(3)], float)
-    P = np.random.default_rng(seed).uniform(-3, 6, (12, 2))
-    P = P[[i for i in range(12) if all(np.linalg.norm(P[i] - P[j]) > 0.35 for j in range(i))]]
-    rng = np.random.default_rng(0)
-    state = ms.init(len(P), Q[:len(P)], p, rng)
-    for k in range(steps):
-        v, state = ms.step(Sensed(P, Q[:len(P)], 0.1, 0.1 * k, comm_range=radio), state, p, rng)
-        P = P + 0.1 * v
-    return P, state
-
-
-def test_explore_unheard_is_explore_memory_with_a_short_radio_and_nothing_without_one():
-    unheard = ms.MeanShiftParams(explore_unheard=20.0)
-    for radio in (None, 1.7):                                               # every sensed robot heard: off
-        P, state = _loop(unheard, radio)
-        np.testing.assert_array_equal(P, _loop(ms.MeanShiftParams(), radio)[0])
-        assert state.seen_taken is None
-    P, state = _loop(unheard, 1.2)
-    np.testing.assert_array_equal(P, _loop(ms.MeanShiftParams(explore_memory=20.0), 1.2)[0])
-    assert state.seen_taken is not None and np.isfinite(state.seen_taken).any()
-    assert ms.MeanShiftParams(variant="literal", explore_unheard=5.0).resolved().explore_unheard == 0

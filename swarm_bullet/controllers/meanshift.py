@@ -61,7 +61,6 @@ from .meanshift_spares import law_targets
 from .meanshift_unheard import with_unheard_sources
 from .meanshift_capture import capture_and_shift, capture_gains, follow_shifts, hold_on_target, nearest_holder
 from .meanshift_tables import Moves, NeighbourPairs, SensedTargets
-from .target_flow import flow_escape, flow_observations, notice_fields, poison_reports, spread_claims
 from .meanshift_vacancy import (
     VacancyReports,
     vacancy_escape,
@@ -179,18 +178,6 @@ class MeanShiftParams:
     # robots pressing on one another at the bound from either side otherwise all stop for good: seen with
     # TurtleBot3 Waffle Pis (r_body 0.2377 m at spacing 0.6 m), two robots pushing toward a free target behind
     # a third that captures its own (docs/robots.md, "Large robots")
-    vacancy_claims: bool = rule(False, help="a robot whose vacancy report names a target that a heard neighbour "
-                                "nearer it is escaping toward takes another neighbour's report instead")
-    escape_waits_closing: int = rule(0, lo=0, help="> 0: a blocked robot whose vacancy report is at least this many "
-                                     "relays away and fewer than last cycle's waits for it instead of flying to it")
-    explore_memory: float = rule(0.0, lo=0.0, help="s; > 0: a stuck robot with no vacancy report heads for the "
-                                 "nearest target it has not seen taken in this long; 0 = off (it waits)")
-    vacancy_poison: bool = rule(False, help="a robot that sees a reported vacancy taken broadcasts a notice; reports "
-                                "of it seen free before the notice are replaced by another neighbour's, or dropped")
-    explore_unheard: float = rule(0.0, lo=0.0, help="s; > 0: explore_memory's rule with this memory, acting only "
-                                  "with a radio shorter than r_s (Sensed.comm_range); 0 = off")
-    # target_flow.py: four target-flow prototypes, off (measured in docs/controller.md, "Target flow: prototypes
-    # that did not win"); explore_memory keeps an (n, m) memory per swarm
     unheard_sources: bool = rule(False, help="with a radio shorter than r_s, a sensed neighbour it does not hear "
                                  "that stands off every target, its nearest one held, reads as blocked (h_j = 0)")
     unheard_cut_hops: int = rule(2, lo=0, hi=8, help="unheard_sources acts only where the unheard robot's nearest "
@@ -254,8 +241,7 @@ class MeanShiftParams:
                        shift_follow=False, capture_gain=0.0, capture_unique=False,
                        shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False,
                        slide_below=0.0, own_memory=False, hop_age=False, spare_targets=0.0,
-                       vacancy_claims=False, escape_waits_closing=0, explore_memory=0.0,
-                       vacancy_poison=False, unheard_sources=False, explore_unheard=0.0, hop_sequence=0)
+                       unheard_sources=False, hop_sequence=0)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -289,10 +275,6 @@ class MeanShiftState:
     own_vacancy_hop: np.ndarray | None = None    # the robot's own last vacancy report (own_memory), likewise:
     own_vacancy_at: np.ndarray | None = None     # as vacancy_hop, vacancy_at, vacancy_stamp
     own_vacancy_stamp: np.ndarray | None = None
-    taken_at: np.ndarray | None = None    # (n, 2) the filled vacancy of the robot's "taken" notice (vacancy_poison;
-    taken_stamp: np.ndarray | None = None  # a broadcast) and (n,) when it was issued; None: off
-    seen_taken: np.ndarray | None = None  # (n, m) when each robot last saw each target taken (explore_memory;
-    #                                       its own memory, not a broadcast; -inf: never; None: off)
     source_stamp: np.ndarray | None = None   # hop_sequence (broadcasts): (n,) time and (n,) robot of the blocked
     source_id: np.ndarray | None = None      # source the hop count comes from; (n, 5) the robot's own memory
     source_memory: np.ndarray | None = None  # (meanshift_sequence); None: off
@@ -320,9 +302,6 @@ def init(n: int, targets: np.ndarray, params: MeanShiftParams, rng: np.random.Ge
         **(own_memory_init(n) if params.resolved().own_memory else {}),
         hop_stamp=np.full(n, -np.inf) if params.resolved().hop_age or params.resolved().hop_sequence else None,
         spacing=spacing,
-        seen_taken=np.full((n, len(tree.data)), -np.inf) if params.resolved().explore_memory > 0 else None,
-        **(notice_fields((np.full(n, complex(np.nan, np.nan)), np.full(n, -np.inf)), n)
-           if params.resolved().vacancy_poison else {}),
         **(sequence_init(n) if params.resolved().hop_sequence > 0 else {}),
     )
 
@@ -568,7 +547,6 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
                                           float(sensed.dt), n, p.hop_sequence)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
-    seen, notices = flow_observations(P, heard, state, ri, tk, live, free, sensed, n, p)   # target_flow
     gain = capture_gains(nb, n, p, active if failed else None)
     goal = filled(n, -1, np.int64) if p.shift_commit else None
     moves = Moves(n)                                                        # straight onto a target
@@ -587,7 +565,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     outside = ~has_targets                                                  # (12)-(13); None: v^a = 0 for all
     guidance = guidance_velocity(P, Q, outside, state.target_tree, p) if np.count_nonzero(outside) else None
     reports, escape = relay_and_escape(P, Q, live, w, free, state, heard, nb, sensed, has_targets, positive,
-                                       own_report, n, p, seen, notices)
+                                       own_report, n, p)
     escaping = as_complex(escape) != 0                                      # either component != 0
     if np.count_nonzero(escaping):
         if p.escape_yields:
@@ -607,8 +585,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
         v[~active] = 0.0                                                    # failed robots do not move
     return v, MeanShiftState(hop_count=h_new, vacancy_hop=reports.hop, vacancy_at=reports.at,
                              vacancy_stamp=reports.stamp, escaping=escaping, capturing=capturing, shifting=shifting,
-                             target_tree=state.target_tree, spacing=state.spacing, seen_taken=seen,
-                             **notice_fields(notices, n), **sequence,
+                             target_tree=state.target_tree, spacing=state.spacing, **sequence,
                              shift_goal=None if goal is None else np.where(shifting, goal, -1),
                              hop_stamp=np.full(n, float(sensed.t)) if p.hop_age or p.hop_sequence else None,
                              **(own_memory_of(h_new, reports) if p.own_memory else {}))
@@ -617,30 +594,17 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 def relay_and_escape(P: np.ndarray, Q: np.ndarray, live: LivePairs, w: np.ndarray, free: np.ndarray,
                      state: MeanShiftState, heard: NeighbourPairs, nb: NeighbourPairs, sensed: Sensed,
                      has_targets: np.ndarray, positive: np.ndarray, own_report: VacancyReports | None, n: int,
-                     p: MeanShiftParams, seen_taken: np.ndarray | None = None, notices: tuple | None = None
-                     ) -> tuple[VacancyReports, np.ndarray]:
+                     p: MeanShiftParams) -> tuple[VacancyReports, np.ndarray]:
     """This cycle's vacancy reports and the escape velocity (meanshift_vacancy; with vacancy_speed 0, the
     reports as broadcast and no escape): a stuck robot (no positive weight, or with vacancy_guidance no
     target in view) heads for the vacancy its report names, and (earshot_speed, a radio shorter than r_s)
-    a waiting robot moves toward its nearest target while it cannot hear that target's holder. The
-    target-flow prototypes (target_flow.py) act here when on: `vacancy_poison` (with `notices`, this cycle's
-    "taken" notices) and `vacancy_claims` on the reports, `escape_waits_closing` and `explore_memory` (with
-    `seen_taken`, this cycle's memory) on the escape."""
+    a waiting robot moves toward its nearest target while it cannot hear that target's holder."""
     if p.vacancy_speed <= 0:
         return VacancyReports(state.vacancy_hop, state.vacancy_at, state.vacancy_stamp, None), np.zeros((n, 2))
     reports = vacancy_relay(P, Q, live, w, state, heard, float(sensed.t), n, p, own_report, free)
-    if notices is not None:
-        reports = poison_reports(reports, *notices, P, heard, state, float(sensed.t), n, p.vacancy_ttl,
-                                 p.r_s)
-    if p.vacancy_claims:
-        reports = spread_claims(reports, P, heard, state, float(sensed.t), n, p.vacancy_ttl, p.r_s)
     # no positive weight, or (vacancy_guidance) no target in view: (T & ~W) | ~T is ~(T & W)
     stuck = ~(has_targets & positive) if p.vacancy_guidance else has_targets & ~positive
     escape = vacancy_escape(P, reports, stuck, n, p)
-    if p.escape_waits_closing > 0 or seen_taken is not None:
-        escape = flow_escape(escape, reports, state.vacancy_hop if own_report is None else own_report.hop,
-                             has_targets & ~positive, (has_targets & ~positive) | ~has_targets, P, Q, seen_taken,
-                             float(sensed.t), p)
     if p.earshot_speed > 0 and sensed.comm_range is not None:
         waiting = has_targets & ~positive & ~np.isfinite(reports.at_z.real)
         escape += approach_unheard(P, Q, waiting, nb, sensed.comm_range, state.target_tree, p.earshot_speed)
@@ -671,5 +635,5 @@ SPEC = ControllerSpec(
     name="meanshift", params_type=MeanShiftParams, presets=PRESETS, init=init, step=step, make_params=make_params,
     # every per-robot field of MeanShiftState is what the robot broadcast (message loss acts on them)
     broadcast_fields=("hop_count", "hop_stamp", "vacancy_hop", "vacancy_at", "vacancy_stamp", "escaping", "capturing", "shifting",
-                      "taken_at", "taken_stamp", "source_stamp", "source_id"),
+                      "source_stamp", "source_id"),
 )
