@@ -58,7 +58,6 @@ from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
 from .meanshift_sequence import sequence_init, sequence_update, with_given_up
 from .meanshift_spares import law_targets
-from .meanshift_unheard import with_unheard_sources
 from .meanshift_capture import capture_and_shift, capture_gains, follow_shifts, hold_on_target, nearest_holder
 from .meanshift_tables import Moves, NeighbourPairs, SensedTargets
 from .meanshift_vacancy import (
@@ -178,13 +177,6 @@ class MeanShiftParams:
     # robots pressing on one another at the bound from either side otherwise all stop for good: seen with
     # TurtleBot3 Waffle Pis (r_body 0.2377 m at spacing 0.6 m), two robots pushing toward a free target behind
     # a third that captures its own (docs/robots.md, "Large robots")
-    unheard_sources: bool = rule(False, help="with a radio shorter than r_s, a sensed neighbour it does not hear "
-                                 "that stands off every target, its nearest one held, reads as blocked (h_j = 0)")
-    unheard_cut_hops: int = rule(2, lo=0, hi=8, help="unheard_sources acts only where the unheard robot's nearest "
-                                 "target is joined to the reader's by < unheard_cut_paths walks of at most this "
-                                 "many radio hops through Q; 0 = everywhere")
-    unheard_cut_paths: int = rule(1, lo=1, hi=64, help="see unheard_cut_hops")
-    # meanshift_unheard.py; measured in docs/controller.md, "What a robot sees of robots it does not hear"
     hold_radius: float = rule(0.0, lo=0.0, hi=0.5, help="m; > 0: a settled robot this close to its own target "
                               "stops there (a goal tolerance) instead of closing the last error; 0 = off")
     # meanshift_capture.hold_on_target: a wheeled robot turns a sideways error into a spin in place and orbits its
@@ -241,7 +233,7 @@ class MeanShiftParams:
                        shift_follow=False, capture_gain=0.0, capture_unique=False,
                        shift_angle=0.0, earshot_speed=0.0, capture_past_failed=False, shift_commit=False,
                        slide_below=0.0, own_memory=False, hop_age=False, spare_targets=0.0,
-                       unheard_sources=False, hop_sequence=0)
+                       hop_sequence=0)
 
 
 PRESETS: dict[str, MeanShiftParams] = {
@@ -385,34 +377,25 @@ def aged_by(hop_stamp: np.ndarray | None, heard: NeighbourPairs, sensed: Sensed,
 
 
 def hop_counts(heard: NeighbourPairs, h_prev: np.ndarray, n: int, p: MeanShiftParams,
-               aged: np.ndarray | None = None, sources: np.ndarray | None = None
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               aged: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eq. (7) for a robot that is not blocked: h_i = min over j in N_i of h_j (last cycle's broadcasts) + 1,
-    capped at n. `aged` (hop_age): cycles added to each heard pair's h_j; `sources` (unheard_sources): pairs
-    whose h_j reads 0. Returns (h_j per heard pair, as floats, h_i^min over j != i (inf: no neighbour), that h_i)."""
+    capped at n. `aged` (hop_age): cycles added to each heard pair's h_j. Returns (h_j per heard pair, as
+    floats, h_i^min over j != i (inf: no neighbour), that h_i)."""
     h_prev_j = h_prev[heard.j] if aged is None else np.minimum(h_prev[heard.j] + aged, n)
     h_prev_j = h_prev_j.astype(float)                                       # (exact: h <= n)
-    if sources is not None:
-        h_prev_j[sources] = 0.0
     h_min = group_min(h_prev_j, heard.i, n, empty=np.inf)                  # min over j in N_i, j != i
     h_min_eq7 = np.minimum(h_min, h_prev) if p.self_in_neighbourhood else h_min
     return h_prev_j, h_min, np.minimum(h_min_eq7 + 1, n)
 
 
-def hop_inputs(heard: NeighbourPairs, nb: NeighbourPairs, P: np.ndarray, state: MeanShiftState, sensed: Sensed,
-               n: int, p: MeanShiftParams) -> tuple[NeighbourPairs, np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. (7) over the heard pairs (`hop_counts`), and with `unheard_sources` and a radio shorter than r_s over
-    the sensed, unheard neighbours that read as blocked too (meanshift_unheard). Returns (the pairs (7)-(8)
-    read, h_j per pair, h_i^min, h_i)."""
-    pairs, sources = heard, None
-    if p.unheard_sources and sensed.comm_range is not None:
-        capture = p.capture_fraction * state.spacing if p.capture_fraction > 0 else p.delta_1
-        pairs, sources = with_unheard_sources(heard, nb, P, state.target_tree, sensed.comm_range, capture, p.r_s,
-                                              p.unheard_cut_hops, p.unheard_cut_paths)
-    aged = aged_by(state.hop_stamp, pairs, sensed, p)
+def hop_inputs(heard: NeighbourPairs, state: MeanShiftState, sensed: Sensed, n: int, p: MeanShiftParams
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (7) over the heard pairs (`hop_counts`), with late broadcasts aged (`hop_age`) and given-up
+    sources read as h_j = n (`hop_sequence`). Returns (h_j per heard pair, h_i^min, h_i)."""
+    aged = aged_by(state.hop_stamp, heard, sensed, p)
     if p.hop_sequence > 0:                                                  # given-up sources read h_j = n
-        aged = with_given_up(aged, pairs, state, n)
-    return (pairs, *hop_counts(pairs, state.hop_count, n, p, aged, sources))
+        aged = with_given_up(aged, heard, state, n)
+    return hop_counts(heard, state.hop_count, n, p, aged)
 
 
 def pair_weights(live: LivePairs, grad: np.ndarray, is_blocked: np.ndarray | None, p: MeanShiftParams
@@ -535,15 +518,15 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     sensed_targets = SensedTargets(ri, tk, td, p.r_s, state.target_tree, holder)
     has_targets, blocked = targets_in_q(ri, occupied, n, p)
     h_prev, (h_own, own_report) = state.hop_count, own_reads(state, p)    # the neighbours' h_j; i's own h_i
-    hop_heard, h_prev_j, h_min, h_common = hop_inputs(heard, nb, P, state, sensed, n, p)   # (7)
+    h_prev_j, h_min, h_common = hop_inputs(heard, state, sensed, n, p)   # (7)
     live = live_pairs(P, Q, ri, tk, td, density, n, p, holder)
     if failed:                                                              # a failed body's target is taken
         live = drop_covered_targets(live, P, Q, active, p.r_s, 2 * p.r_body + p.body_clearance)
-    h_new, w, grad, gnorm, cos = roles_and_weights(P, hop_heard, h_own, h_prev_j, h_min, h_common, live, blocked,
+    h_new, w, grad, gnorm, cos = roles_and_weights(P, heard, h_own, h_prev_j, h_min, h_common, live, blocked,
                                              has_targets, n, p)             # (7)-(10), (15)
     sequence = {}
     if p.hop_sequence > 0 and state.source_memory is not None:             # a vanished source is dropped
-        h_new, sequence = sequence_update(h_new, has_targets, hop_heard, h_prev_j, h_min, state, float(sensed.t),
+        h_new, sequence = sequence_update(h_new, has_targets, heard, h_prev_j, h_min, state, float(sensed.t),
                                           float(sensed.dt), n, p.hop_sequence)
     mean_shift, positive, w = mean_shift_velocity(live, w, n, p)           # (14)
     free = (w > 0) & (live.dist > p.delta_1)                                # a free target in view (not one's own)
