@@ -42,6 +42,7 @@ from typing import Any
 
 from .budgets import check_budget, limit
 from .controllers import CONTROLLERS
+from .controllers.base import check_not_removed
 from .data import data_dir
 from .errors import InputError
 from .faults import MIN_COMM_SPACINGS, Faults, parse_faults
@@ -255,6 +256,7 @@ def controller_params(scenario: Scenario):
     large robot's body, up to the smallest stage spacing (robots.avoidance_range), unless [params] sets it.
     """
     spec = CONTROLLERS[scenario.controller]
+    check_not_removed(scenario.params, spec.removed_params, f"{scenario.source}: ")
     _check_params_of_another_controller(scenario)
     params = build(spec.params_type, scenario.params, src=scenario.source, where="params.",
                    base=spec.presets[scenario.preset])

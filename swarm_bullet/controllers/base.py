@@ -55,15 +55,29 @@ class ControllerSpec:
     step: Callable[..., tuple[np.ndarray, Any]]
     make_params: Callable[..., Any] | None = None  # (preset, overrides) -> params; InputError on bad keys
     broadcast_fields: tuple[str, ...] = ()    # per-robot state fields that neighbours receive (message loss)
+    # (name, last commit that has it) of each parameter removed from params_type (check_not_removed)
+    removed_params: tuple[tuple[str, str], ...] = ()
 
 
-def make_params_for(name: str, cls: type, presets: dict[str, Any]):
-    """A make_params(preset, overrides) for a parameter dataclass; InputError on unknown keys."""
+def check_not_removed(keys: Any, removed: tuple[tuple[str, str], ...], where: str = "") -> None:
+    """Refuse a parameter that was an experimental prototype and is removed, naming the last commit that has it
+    (a did-you-mean hint would point at an unrelated parameter); `where`: the message's prefix, e.g. "FILE: "."""
+    last = dict(removed)
+    for key in keys:
+        if key in last:
+            raise InputError(f"{where}params.{key} was an experimental prototype, removed (last in commit "
+                             f"{last[key]}; docs/controller.md)")
+
+
+def make_params_for(name: str, cls: type, presets: dict[str, Any], removed: tuple[tuple[str, str], ...] = ()):
+    """A make_params(preset, overrides) for a parameter dataclass; InputError on unknown keys (and on the
+    `removed` ones, check_not_removed)."""
 
     def make_params(preset: str = "paper-sim", overrides: dict[str, Any] | None = None):
         if preset not in presets:
             raise InputError(f"{name} preset must be one of {sorted(presets)}, got {preset!r}")
         overrides = dict(overrides or {})
+        check_not_removed(overrides, removed)
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(overrides) - names)
         if unknown:

@@ -612,11 +612,19 @@ def own_memory_of(h_new: np.ndarray, reports: VacancyReports) -> dict:
             "own_vacancy_stamp": reports.stamp}
 
 
-make_params = make_params_for("meanshift", MeanShiftParams, PRESETS)
+#: prototypes of the improved variant that lost their ablations (docs/controller.md) and were removed, with the
+#: last commit that has them: an old scenario that sets one is refused with that commit
+REMOVED_PARAMS = tuple((name, "5b656a4") for name in (
+    "target_margin", "vacancy_queue", "vacancy_drop_in_range", "capture_priority", "vacancy_claims",
+    "escape_waits_closing", "explore_memory", "vacancy_poison", "explore_unheard", "unheard_sources",
+    "unheard_cut_hops", "unheard_cut_paths"))
+
+make_params = make_params_for("meanshift", MeanShiftParams, PRESETS, REMOVED_PARAMS)
 
 SPEC = ControllerSpec(
     name="meanshift", params_type=MeanShiftParams, presets=PRESETS, init=init, step=step, make_params=make_params,
     # every per-robot field of MeanShiftState is what the robot broadcast (message loss acts on them)
     broadcast_fields=("hop_count", "hop_stamp", "vacancy_hop", "vacancy_at", "vacancy_stamp", "escaping", "capturing", "shifting",
                       "source_stamp", "source_id"),
+    removed_params=REMOVED_PARAMS,
 )
