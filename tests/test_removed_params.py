@@ -10,38 +10,24 @@ from swarm_bullet import cli
 from swarm_bullet.controllers import CONTROLLERS
 from swarm_bullet.controllers import meanshift as ms
 from swarm_bullet.errors import InputError
-
-SCENARIO = """name = "old"
-seed = 1
-world = "kinematic"
-[swarm]
-n = 10
-[[stages]]
-shape = "star"
-spacing = 1.0
-timeout = 30
-[params]
-{key} = {value}
-"""
+from test_bad_input import GOOD, assert_clean_failure
 
 REMOVED = [name for name, _ in ms.REMOVED_PARAMS]
 
 
-def _message(key):
-    return (f"old.toml: params.{key} was an experimental prototype, removed (last in commit 5b656a4; "
-            "docs/controller.md)")
+def _old_scenario(folder, key, value):
+    (folder / "old.toml").write_text(GOOD + f"[params]\n{key} = {value}\n")
 
 
 @pytest.mark.parametrize("key", REMOVED)
 def test_a_removed_prototype_key_is_refused_with_its_last_commit(tmp_path, capsys, monkeypatch, key):
     monkeypatch.chdir(tmp_path)
-    (tmp_path / "old.toml").write_text(SCENARIO.format(key=key, value="1"))
+    _old_scenario(tmp_path, key, "1")
     status = cli.main(["run", "old.toml", "--out", "out"])
     err = capsys.readouterr().err
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert status == 2
-    assert lines == [f"error: {_message(key)}"]
-    assert not (tmp_path / "out").exists()
+    assert_clean_failure(status, err, "", tmp_path / "out")
+    assert err.strip() == (f"error: old.toml: params.{key} was an experimental prototype, removed (last in commit "
+                           "5b656a4; docs/controller.md)")
 
 
 def test_the_removed_names_are_no_fields_and_the_live_ones_still_load(tmp_path, capsys, monkeypatch):
@@ -52,6 +38,6 @@ def test_the_removed_names_are_no_fields_and_the_live_ones_still_load(tmp_path, 
         ms.make_params("paper-sim", {"vacancy_poison": True})
     assert ms.make_params("paper-sim", {"hold_radius": 0.02}).hold_radius == 0.02
     monkeypatch.chdir(tmp_path)                                             # a misspelt live key: did-you-mean
-    (tmp_path / "old.toml").write_text(SCENARIO.format(key="hold_radiu", value="0.02"))
+    _old_scenario(tmp_path, "hold_radiu", "0.02")
     assert cli.main(["run", "old.toml", "--out", "out"]) == 2
     assert "did you mean 'hold_radius'?" in capsys.readouterr().err
