@@ -55,6 +55,12 @@ step: of both trees' worlds in the random-command runs, of this tree's world onl
 with ``--formation``, ``--loading`` and ``--step-order``:
 
     python benchmarks/physics_speed.py --formation --n 10 350 --physics-hz 50 --iterations 20 --baseline /tmp/old
+
+``--clock wall`` compares the trees by wall-clock seconds per simulated second instead of this
+process's CPU seconds: the measure for ``--set workers=K``, whose worker processes' CPU time is not
+this process's (on a machine with K free cores; another job on it slows the wall clock):
+
+    python benchmarks/physics_speed.py --formation --n 350 --timeouts 1 120 --baseline /tmp/old --clock wall --set workers=2
 """
 
 from __future__ import annotations
@@ -457,14 +463,18 @@ def versus_speed(ns, timeouts, repeat, options, versus, params=None) -> list[dic
     return rows
 
 
-def formation_speed(ns, timeouts, repeat, base_pkg, options, split: bool = False, params=None) -> list[dict]:
+def formation_speed(ns, timeouts, repeat, base_pkg, options, split: bool = False, params=None,
+                    clock: str = "cpu") -> list[dict]:
     """Cost per simulated second of a formation run, from the steps between the two timeouts; with
     `split`, each tree's CPU ms per control period in stepSimulation, the rest of the world's step,
-    and outside it (the controller, the runner), medians."""
+    and outside it (the controller, the runner), medians. ``clock = "wall"`` measures the cost in
+    wall-clock seconds instead (worker processes' CPU time is not this process's: ``workers``)."""
     t1, t2 = timeouts
+    key = "wall_cost" if clock == "wall" else "cost"
     rows = []
     print(f"formation runs (star, paper-sim, start around), stage timeout {t2:g} s, timed from {t1:g} s")
-    print("cost = CPU s of this process per simulated s; RTF = 1 / cost")
+    print("cost = wall-clock s per simulated s; RTF = 1 / cost" if clock == "wall"
+          else "cost = CPU s of this process per simulated s; RTF = 1 / cost")
     print(f"{'n':>5} {'cost s/sim s':>12} {'RTF':>7} {'ms/robot/sim s':>14} {'setup s':>8} {'contacts':>8}"
           f"{'  baseline cost   speed-up' if base_pkg else ''}")
     for impl in (base_pkg, None) if base_pkg else (None,):      # warm-up: imports, shape files
@@ -475,7 +485,7 @@ def formation_speed(ns, timeouts, repeat, base_pkg, options, split: bool = False
             for impl, out in ((base_pkg, theirs), (None, mine)) if base_pkg else ((None, mine),):
                 b = formation_run(n, t2, impl, options=options if impl is None else None, mark=t1, split=split,
                                   params=params if impl is None else None)
-                out.append({"cost": b["cost"], "setup_s": b["cpu_s"] - b["cost"] * b["span_s"],
+                out.append({"cost": b[key], "setup_s": b["cpu_s"] - b["cost"] * b["span_s"],
                             "contacts": b["contacts"], "converged": b["converged"], "split": b.get("split"),
                             "m2_s": b["m2_s"], "cpu_to_end_s": b["cpu_from_mark_s"], "asleep": b["asleep"]})
         cost = float(np.median([r["cost"] for r in mine]))
@@ -584,13 +594,14 @@ def other_mode(args, options: dict, versus: dict) -> int:
     if versus:
         rows = versus_speed(ns, timeouts, args.repeat, options, versus, key_values(args.params))
     else:
-        rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options, args.split, key_values(args.params))
+        rows = formation_speed(ns, timeouts, args.repeat, base_pkg, options, args.split, key_values(args.params),
+                               args.clock)
     try:
         load = list(os.getloadavg())
     except OSError:
         load = None
     print(json.dumps({"benchmark": "physics_speed", "mode": "formation", "timeouts": timeouts,
-                      "options": options, "params": key_values(args.params), "versus": versus, "baseline": args.baseline, "load_average": load,
+                      "options": options, "params": key_values(args.params), "versus": versus, "baseline": args.baseline, "clock": args.clock, "load_average": load,
                       "formation": rows}))
     return 0
 
@@ -612,6 +623,9 @@ def make_parser() -> argparse.ArgumentParser:
     ap.add_argument("--timeouts", type=float, nargs=2, default=[1.0, 4.0], metavar=("T1", "T2"))
     ap.add_argument("--split", action="store_true",
                     help="with --formation: CPU ms per control period in stepSimulation, the world's step, the rest")
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                    help="with --formation --baseline: cost in this process's CPU s (default) or in wall-clock s "
+                         "(use wall with --set workers=K: the workers' CPU is not this process's)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a BulletSettings option for this tree's world (repeatable), e.g. solver_batch=256")
     ap.add_argument("--params", action="append", default=[], metavar="KEY=VALUE",
