@@ -297,19 +297,34 @@ def _allowed_closing(d: np.ndarray, k_i: np.ndarray, k_j: np.ndarray, radius: fl
     return np.maximum(allowed, 0.0)
 
 
+def limit_acceleration(v: np.ndarray, omega: np.ndarray, v_now: np.ndarray, omega_now: np.ndarray,
+                       acceleration: float, half_track: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(U6) speed-ups the tyres can transmit: v may exceed the robot's achieved forward speed `v_now`
+    (the same way) by at most `acceleration` dt, and omega its achieved yaw rate `omega_now` by at most
+    `acceleration` dt / `half_track` (the wheel rims' share); slowing down, to a stop, is never limited.
+    A wheel told to jump to a speed that friction cannot give the body within the period spins on the
+    ground, and a spinning wheel pair no longer steers: the heading then leaves the sweep U5 assumed."""
+    dv = acceleration * dt
+    dw = dv / half_track
+    v = np.clip(v, np.minimum(v_now, 0.0) - dv, np.maximum(v_now, 0.0) + dv)
+    omega = np.clip(omega, np.minimum(omega_now, 0.0) - dw, np.maximum(omega_now, 0.0) + dw)
+    return v, omega
+
+
 def drive_commands(
     velocities: np.ndarray, headings: np.ndarray, positions: np.ndarray, params: UnicycleParams, *,
     r_body: float, dt: float, safety_limit: bool = True, planar_velocity: np.ndarray | None = None,
     yaw_rate: np.ndarray | None = None, deceleration: float | None = None, tree: cKDTree | None = None,
-    wobble: float = 0.0,
+    wobble: float = 0.0, acceleration: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Planar commands (n, 2) -> (v, omega, w_left, w_right), each (n,): (U1)-(U3), (U5), (U4).
+    """Planar commands (n, 2) -> (v, omega, w_left, w_right), each (n,): (U1)-(U3), (U5), (U6), (U4).
 
     `safety_limit`: apply `limit_closing` (U5) to (v, omega), with the robots' current real planar
     velocity `planar_velocity` (n, 2) m/s (its stopping displacement at `deceleration`, if both are
     given: a robot with mass) and yaw rate `yaw_rate` (n,) rad/s (the turn it is making carries on;
     None: no lag), then recompute the wheel speeds. `tree`: a cKDTree on `positions` to reuse.
-    `wobble`: the footprint's slip while spinning, m/s per rad/s (`limit_closing`).
+    `wobble`: the footprint's slip while spinning, m/s per rad/s (`limit_closing`). `acceleration` > 0
+    (m/s^2, with `planar_velocity` and `yaw_rate`): then (U6) `limit_acceleration` on the achieved speeds.
     """
     v, omega, w_left, w_right = transform(velocities, headings, params)
     if not safety_limit:
@@ -322,5 +337,11 @@ def drive_commands(
     v, omega = limit_closing(v, omega, positions, headings, r_body=r_body, v_max=params.v_max, dt=dt,
                              braking=braking, deceleration=deceleration, yaw_rate=yaw_rate, tree=tree,
                              wobble=wobble)
+    if acceleration > 0 and planar_velocity is not None and yaw_rate is not None:
+        planar = np.asarray(planar_velocity, dtype=float)
+        theta = np.asarray(headings, dtype=float)
+        forward = planar[:, 0] * np.cos(theta) + planar[:, 1] * np.sin(theta)
+        v, omega = limit_acceleration(v, omega, forward, np.asarray(yaw_rate, dtype=float), acceleration,
+                                      0.5 * params.wheel_separation, dt)
     w_left, w_right = wheel_speeds(v, omega, params.wheel_radius, params.wheel_separation)
     return v, omega, w_left, w_right

@@ -440,14 +440,15 @@ class BulletWorld(ContactSensing):
         if not np.all(np.isfinite(f)):
             raise InputError("step velocities must be finite")
         # (U1)-(U4), and U5 on the motion the robot really makes: its real planar velocity (a fast robot
-        # that turns also skids sideways) gives its stopping distance at the braking deceleration
+        # that turns also skids sideways) gives its stopping distance at the braking deceleration;
+        # U6 (accel_limit > 0) caps speed-ups to what the tyres transmit
         foot, ang = self._foot_velocities() if self.settings.safety_limit else (None, None)
         self._vel = (foot, ang) if foot is not None else None
         v, omega, wl, wr = drive_commands(
             f, self._head, self._pos, self.params, r_body=self.profile.r_body, dt=self.dt,
             safety_limit=self.settings.safety_limit, planar_velocity=None if foot is None else foot[:, :2],
             yaw_rate=None if ang is None else ang[:, 2], deceleration=self.settings.braking_deceleration,
-            tree=self._kdtree(), wobble=self.settings.spin_wobble)
+            tree=self._kdtree(), wobble=self.settings.spin_wobble, acceleration=self.settings.accel_limit)
         if self.actuator_noise > 0:
             wl = wl * (1.0 + self._noise_rng.normal(0.0, self.actuator_noise, wl.shape))
             wr = wr * (1.0 + self._noise_rng.normal(0.0, self.actuator_noise, wr.shape))

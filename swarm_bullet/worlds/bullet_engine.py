@@ -140,6 +140,10 @@ class BulletSettings:
     # A spinning robot's footprint slips along its heading (paper-sim: up to 0.17 m/s at 10 rad/s);
     # U5 counts that much closing per rad/s of spin (diff_drive.limit_closing). 0 (default): no slip counted.
     spin_wobble: float = rule(0.0, lo=0.0, hi=1.0, help="m/s of footprint slip per rad/s of spin assumed by U5")
+    # After U5, a speed-up beyond what the tyres transmit within a period is cut (diff_drive.limit_acceleration,
+    # U6): a wheel pair told to jump from rest to 1.6 m/s spins on the ground and stops steering, and its
+    # heading leaves the sweep U5 assumed. 0 (default): off.
+    accel_limit: float = rule(0.0, lo=0.0, hi=1000.0, help="m/s^2; > 0: cap each period's speed-up (U6)")
     contact_tolerance: float = rule(1e-4, lo=0.0, hi=0.1, help="m; a pair touches at this distance or less")
     # Contact processing threshold of the robot bodies (m): body-body contact points closer than
     # this enter the solver before they touch (speculative contacts). None: 1.5 v_max /
