@@ -12,9 +12,6 @@ With more than ``robots_per_client`` robots the world runs several pybullet clie
 one region of the plane (`bullet_regions`): robots are handed over between them at region borders
 with their full state, and contacts across a border are seen (and felt) through ghost bodies.
 
-A robot whose wheel targets did not change is not sent them again (pybullet keeps a motor's
-target until it is set again: the same physics).
-
 Engine set-up (each measured with ``benchmarks/physics_speed.py``; docs/physics.md has the
 figures and the profile behind them):
 
@@ -26,21 +23,17 @@ figures and the profile behind them):
 - each control period, every client takes as many physics steps in a row as its ghosts allow (the
   CPU caches; `bullet_schedule.step_schedule`); optional worker processes run the clients in parallel
   (``workers``, `bullet_parallel`), with the same results bit for bit.
-- DIRECT clients without pybullet's software renderer (`bullet_engine.connect_direct`): it turned
-  every collision shape into visual data, most of the loading time.
-- a closed world's DIRECT clients are emptied and kept for the next world, up to
-  `bullet_engine.IDLE_CLIENTS` (`release_direct`): making a new client is most of a small world's
-  loading (docs/physics.md, "Loading").
-- optional island anchors (``island_size`` robots per Bullet simulation island in each client, off
-  by default; `bullet_engine.add_island_anchor`), the other way around the same scan.
-- optional sleeping robots at rest (``sleep_at_rest``, off by default; `bullet_engine.RestSleep`).
-- ``contactProcessingThreshold=0`` on every link. A positive body threshold (speculative
-  contacts) made head-on paper-sim robots bounce apart, and it did not reduce tipping.
-- implicit cylinders (``URDF_USE_IMPLICIT_CYLINDER``): pybullet otherwise turns a URDF cylinder
-  into a faceted hull, which biased the speed by about 3%.
+- DIRECT clients without pybullet's software renderer (`bullet_engine.connect_direct`), and a closed
+  world's clients emptied and kept for the next world, up to `bullet_engine.IDLE_CLIENTS`
+  (`release_direct`): the renderer and new clients were most of the loading (docs/physics.md).
+- optional, off by default: island anchors (``island_size`` robots per Bullet island in each client,
+  `bullet_engine.add_island_anchor`), sleeping robots at rest (``sleep_at_rest``, `RestSleep`), and
+  a cap on speed-ups (``accel_limit``: U6, `swarm_bullet.diff_drive.limit_acceleration`).
+- ``contactProcessingThreshold=0`` on every link (a positive one made head-on robots bounce apart).
+- implicit cylinders (``URDF_USE_IMPLICIT_CYLINDER``), not pybullet's faceted hull (3% speed bias).
 - merged fixed links: base_footprint, base_link and the casters become one compound root.
-- collision filtering: wheels and casters touch only the ground, bodies touch bodies (and the
-  ground if tipped).
+- collision filtering: wheels and casters touch only the ground, bodies touch bodies (and a tipped
+  body the ground).
 - no linear or angular damping, frictionless casters and bodies, wheel friction 1.
 
 Pitfall: in pybullet 3.2.7, a ``changeDynamics`` call that also sets ``maxJointVelocity``
