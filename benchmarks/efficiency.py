@@ -313,7 +313,8 @@ def report(rows: list[dict], families: list[str], top: int) -> dict:
     return {"families": table, "worst": order}
 
 
-def main(argv=None) -> int:
+def make_parser() -> argparse.ArgumentParser:
+    """The command line (tests/test_doc_commands.py parses the documented commands with it)."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--families", default=",".join(FAMILIES))
     ap.add_argument("--n", default=",".join(map(str, SIZES)), help="swarm sizes (default 50..350)")
@@ -326,6 +327,11 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--top", type=int, default=8, help="how many of the worst trials to break down")
     ap.add_argument("--quick", action="store_true", help="one trial per family at n = 50 (a few seconds)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = make_parser()
     args = ap.parse_args(argv)
     if args.quick:
         args.seeds, args.n, args.grid, args.top = 1, "50", False, 3

@@ -209,7 +209,8 @@ def _late_fields(text: str | None) -> frozenset | None:
     return names
 
 
-def main(argv=None) -> int:
+def make_parser() -> argparse.ArgumentParser:
+    """The command line (tests/test_doc_commands.py parses the documented commands with it)."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--shapes", default=",".join(SHAPES))
     ap.add_argument("--conditions", default=",".join(DEFAULT_CONDITIONS), help="comma-separated names of CONDITIONS "
@@ -232,6 +233,11 @@ def main(argv=None) -> int:
                     "paper-sim preset; message faults left out where it has no broadcasts)")
     ap.add_argument("--failures", action="store_true", help="the faults_failures scenario (m > n) per shape and seed")
     ap.add_argument("--quick", action="store_true", help="star, n = 20, one seed, 30 s; the demo's first stage")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = make_parser()
     args = ap.parse_args(argv)
     if args.failures:
         t0 = time.perf_counter()

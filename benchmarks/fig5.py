@@ -55,8 +55,8 @@ def fmt(v) -> str:
     return "-" if v is None else f"{v:.1f}"
 
 
-def parse_args(argv=None) -> argparse.Namespace:
-    """The command line, with --quick applied."""
+def make_parser() -> argparse.ArgumentParser:
+    """The command line (tests/test_doc_commands.py parses the documented commands with it)."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--world", default="kinematic", help="kinematic, bullet, or both: kinematic,bullet")
     ap.add_argument("--controllers", default="meanshift", help="comma list, e.g. meanshift,task-swap")
@@ -73,6 +73,12 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--params", default="{}", help="JSON overrides of the law's parameters for every trial "
                     "(ablations), e.g. '{\"slide_below\": 0}'")
     ap.add_argument("--quick", action="store_true", help="3 seeds, n = 50 and 125")
+    return ap
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    """The command line, with --quick applied."""
+    ap = make_parser()
     args = ap.parse_args(argv)
     if args.quick:
         args.seeds, args.n = 3, "50,125"

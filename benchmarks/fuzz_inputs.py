@@ -319,13 +319,19 @@ def warm_up() -> None:
     import swarm_bullet.sweep  # noqa: F401
 
 
-def main() -> int:
+def make_parser() -> argparse.ArgumentParser:
+    """The command line (tests/test_doc_commands.py parses the documented commands with it)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--examples", type=int, default=2000, help="max_examples per family (default 2000)")
     parser.add_argument("--quick", action="store_true", help="15 examples per family")
     parser.add_argument("--families", nargs="+", choices=list(_families()), help="default: all three")
     parser.add_argument("--skip-shapes-attacks", action="store_true",
                         help="skip inputs holding the text: characters the shapes package must refuse")
+    return parser
+
+
+def main() -> int:
+    parser = make_parser()
     args = parser.parse_args()
     examples = 15 if args.quick else args.examples
     result = {"max_examples": examples}

@@ -86,15 +86,21 @@ def greedy_m2(Q: np.ndarray, P0: np.ndarray, how: str, v_max: float = 2.0, dt: f
     return steps * dt
 
 
+def make_parser() -> argparse.ArgumentParser:
+    """The command line (tests/test_doc_commands.py parses the documented commands with it)."""
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seeds", type=int, default=20, help="seeds per family (default 20)")
+    ap.add_argument("--quick", action="store_true", help="one trial per family at n = 50, no goal cells")
+    return ap
+
+
 def main(argv=None) -> int:
     import efficiency as eff
     from swarm_bullet.metrics import bottleneck_time
     from swarm_bullet.placement import start_positions
     from swarm_bullet.shapes import make_shape
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seeds", type=int, default=20, help="seeds per family (default 20)")
-    ap.add_argument("--quick", action="store_true", help="one trial per family at n = 50, no goal cells")
+    ap = make_parser()
     args = ap.parse_args(argv)
     seeds = 1 if args.quick else args.seeds
     sizes = (50,) if args.quick else eff.SIZES

@@ -169,7 +169,8 @@ def run_robot(label: str, robot, profile, args) -> dict:
             "summary_robot": named, "summary_r_avoid_m": r_avoid_in_summary}
 
 
-def main(argv=None) -> int:
+def make_parser() -> argparse.ArgumentParser:
+    """The command line (tests/test_doc_commands.py parses the documented commands with it)."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("robots", nargs="*", help="a .urdf/.urdf.xacro file or a built-in profile name")
     ap.add_argument("--builtin", action="store_true", help="also run the built-in TurtleBot3 profiles")
@@ -181,6 +182,11 @@ def main(argv=None) -> int:
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                     help="a controller parameter for every run (a number, true/false or a string)")
     ap.add_argument("--quick", action="store_true", help="a description written here, one seed, one 5 s stage")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = make_parser()
     args = ap.parse_args(argv)
     args.timeout = args.stages = None
     args.extra = {}

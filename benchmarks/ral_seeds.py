@@ -19,11 +19,17 @@ from swarm_bullet.runner import run_scenario
 from swarm_bullet.scenario import load_scenario
 
 
-def main(argv=None) -> int:
+def make_parser() -> argparse.ArgumentParser:
+    """The command line (tests/test_doc_commands.py parses the documented commands with it)."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--world", default=None, help="override the world (kinematic for a quick comparison)")
     ap.add_argument("--quick", action="store_true", help="one seed, one stage of 5 s")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = make_parser()
     args = ap.parse_args(argv)
     if args.quick:
         args.seeds = 1

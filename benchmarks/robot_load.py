@@ -108,11 +108,17 @@ def visual_load_ms(path: Path, n: int) -> float:
         p.disconnect(cid)
 
 
-def main(argv=None) -> dict:
+def make_parser() -> argparse.ArgumentParser:
+    """The command line (tests/test_doc_commands.py parses the documented commands with it)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a few robots, one repeat (seconds)")
     ap.add_argument("--n", type=int, default=50, help="robots per world reset")
     ap.add_argument("--repeats", type=int, default=3)
+    return ap
+
+
+def main(argv=None) -> dict:
+    ap = make_parser()
     args = ap.parse_args(argv)
     n, repeats = (5, 1) if args.quick else (args.n, args.repeats)
     with tempfile.TemporaryDirectory(prefix="robot_load-") as tmp:

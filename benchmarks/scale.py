@@ -21,7 +21,8 @@ from swarm_bullet.runner import run_scenario
 from swarm_bullet.scenario import load_scenario
 
 
-def main(argv=None) -> int:
+def make_parser() -> argparse.ArgumentParser:
+    """The command line (tests/test_doc_commands.py parses the documented commands with it)."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--shape", default="forbidden")
     ap.add_argument("--n", type=int, default=1000)
@@ -29,6 +30,11 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=300.0)
     ap.add_argument("--record-every", type=float, default=2.0)
     ap.add_argument("--quick", action="store_true", help="n = 100, 30 s of simulated time")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = make_parser()
     args = ap.parse_args(argv)
     if args.quick:
         args.n, args.timeout = 100, 30.0

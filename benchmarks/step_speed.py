@@ -98,13 +98,19 @@ def measure_all(ns: list[int], steps: int, repeat: int = 1, baseline: str | list
     return rows
 
 
-def main(argv=None) -> int:
+def make_parser() -> argparse.ArgumentParser:
+    """The command line (tests/test_doc_commands.py parses the documented commands with it)."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", default="50,200,350,1000,2000")
     ap.add_argument("--steps", type=int, default=60)
     ap.add_argument("--repeat", type=int, default=7, help="repeats per n; the fastest median is reported")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--baseline", metavar="DIR", help="another checkout to compare with (ratios printed)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = make_parser()
     args = ap.parse_args(argv)
     ns = [50, 200, 350] if args.quick else [int(x) for x in args.n.split(",")]
     dirs = args.baseline.split(",") if args.baseline else []

@@ -96,7 +96,8 @@ def table(rows: list[dict], settings: list[str], ns: list[int]) -> list[dict]:
     return out
 
 
-def main(argv=None) -> int:
+def make_parser() -> argparse.ArgumentParser:
+    """The command line (tests/test_doc_commands.py parses the documented commands with it)."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--settings", default="meanshift,continuous,k1,k2,k5,k10,k1@1")
     ap.add_argument("--n", default="50,125,200,275,350")
@@ -107,6 +108,11 @@ def main(argv=None) -> int:
     ap.add_argument("--csv", default=None,
                     help="trials, appended as they finish (default taskswap_latency.csv; --quick: a fresh temporary file)")
     ap.add_argument("--quick", action="store_true", help="n = 20, 1 seed, a short timeout (a few seconds)")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = make_parser()
     args = ap.parse_args(argv)
     if args.quick:
         args.settings, args.n, args.seeds, args.timeout = "meanshift,continuous,k1,k2@0.3", "20", 1, 150.0

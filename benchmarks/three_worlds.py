@@ -70,7 +70,8 @@ def world_step_ratio(n: int, repeats: int = 5, steps: int = 200) -> dict:
             "ratio": round(float(np.median(ratios)), 2)}
 
 
-def main(argv=None) -> int:
+def make_parser() -> argparse.ArgumentParser:
+    """The command line (tests/test_doc_commands.py parses the documented commands with it)."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--shapes", default=",".join(SHAPES))
     ap.add_argument("--worlds", default=",".join(WORLD_NAMES))
@@ -79,6 +80,11 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=200.0)
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--quick", action="store_true", help="star, n = 12, one seed, 20 s per trial")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = make_parser()
     args = ap.parse_args(argv)
     if args.quick:
         args.shapes, args.n, args.seeds, args.timeout, args.workers = "star", 12, 1, 20.0, 1
