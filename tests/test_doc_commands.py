@@ -231,7 +231,10 @@ def all_commands() -> list[Command]:
     """The commands of the docs, and of each benchmark's docstring (its --help)."""
     found = [c for path in DOCS for c in doc_commands(path.name, path.read_text(encoding="utf-8"))]
     for path in sorted(BENCHMARKS.glob("*.py")):
-        found += doc_commands(f"benchmarks/{path.name}", ast.get_docstring(ast.parse(path.read_text())) or "")
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        doc = ast.get_docstring(tree) or ""
+        if doc:                                       # its lines numbered as in the file
+            found += doc_commands(f"benchmarks/{path.name}", "\n" * (tree.body[0].lineno - 1) + doc)
     return found
 
 
@@ -400,7 +403,10 @@ def _benchmark_values(name: str, ns: argparse.Namespace, context: str) -> list[s
     problems += _param_problems([p.partition("=")[0] for p in getattr(ns, "param", None) or []], law, context)
     for flag in ("set", "versus"):
         problems += _key_value_problems(getattr(ns, flag, None), _bullet_settings(), f"--{flag}")
+    problems += _name_problems(ns)
     module = benchmark(name)
+    if name == "efficiency":
+        problems += [f"--families: unknown family {f!r}" for f in _listed(ns.families) if f not in module.FAMILIES]
     if name == "faults":
         problems += [f"--conditions: unknown condition {c!r}" for c in _listed(ns.conditions)
                      if c not in module.CONDITIONS]
@@ -412,6 +418,20 @@ def _benchmark_values(name: str, ns: argparse.Namespace, context: str) -> list[s
                 module.setting_params(setting)
             except SystemExit as exc:
                 problems.append(f"--settings: {exc}")
+    return problems
+
+
+def _name_problems(ns: argparse.Namespace) -> list[str]:
+    """--shape(s) name built-in shapes (or another accepted form: text:..., a file), --world(s) worlds."""
+    from swarm_bullet.shapes.builtins import BUILTIN_SHAPES
+    from swarm_bullet.worlds import WORLDS
+
+    problems = []
+    for attr, known in (("shapes", BUILTIN_SHAPES), ("shape", BUILTIN_SHAPES), ("world", WORLDS), ("worlds", WORLDS)):
+        value = getattr(ns, attr, None)
+        items = _listed(value) if isinstance(value, str) else [v for v in value or [] if not _is_placeholder(v)]
+        problems += [f"--{attr}: unknown {attr.rstrip('s')} {x!r}" for x in items
+                     if x not in known and not re.search(r"[:/.]", x)]
     return problems
 
 
@@ -564,6 +584,7 @@ Its usage: `swarm-bullet shapes export SHAPE --n N [--spacing L] --out FILE [--s
 `python benchmarks/faults.py --conditions "all together,radio 9 m" --params '{"v_max": 1}'`.
 
 The same at commit 5b656a4: `--params '{"vacancy_poison": true}'`; `python benchmarks/fig5.py --seed 3`.
+`python benchmarks/fig5.py --shapes star,crossed_arrow --world kinematic,bulet`
 """
     found = [(c.where, c.text, problems_of(c)) for c in doc_commands("doc.md", doc)]
 
@@ -581,4 +602,5 @@ The same at commit 5b656a4: `--params '{"vacancy_poison": true}'`; `python bench
     assert of("doc.md:12", "python") == "--conditions: unknown condition 'radio 9 m'"  # v_max is the law's
     assert "unrecognized arguments: --seed 3" in of("doc.md:14", "python")  # --seeds' abbreviation: not its name
     assert of("doc.md:14", "--params") == ""            # the removed field, where the commit that has it is named
-    assert len(found) == 10
+    assert of("doc.md:15", "python") == "--shapes: unknown shape 'crossed_arrow'; --world: unknown world 'bulet'"
+    assert len(found) == 11
