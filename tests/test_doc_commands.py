@@ -343,31 +343,49 @@ def _is_placeholder(text: str) -> bool:
     return PLACEHOLDER.fullmatch(text) is not None
 
 
-def _json_keys(text: str) -> tuple[list[str], str | None]:
-    """The keys of a --params JSON object; {...} and <...> stand for any; a `...` inside cuts it short."""
+ANY = object()     # a value written as a placeholder: any value
+
+
+def _json_params(text: str) -> tuple[dict, str | None]:
+    """A --params JSON object; {...} and <...> stand for any; a `...` or a placeholder inside: its keys."""
     if _is_placeholder(text):
-        return [], None
+        return {}, None
+    marked = re.sub(r",\s*\.\.\.\s*(?=})", "", text)                     # {"a": 1, ...}: a is checked
+    marked = re.sub(r"(:\s*)([A-Z]\w*)(?=\s*[,}])", r'\1"<any>"', marked)   # {"a": K}: a takes any value
     try:
-        data = json.loads(text)
+        data = json.loads(marked)
     except ValueError:
-        if "..." in text or re.search(r":\s*[A-Z]\w*\s*[,}]", text):
-            return re.findall(r'"([^"]+)"\s*:', text), None
-        return [], f"--params {text!r} is not JSON"
+        return {}, f"--params {text!r} is not JSON"
     if not isinstance(data, dict):
-        return [], f"--params {text!r} is not a JSON object"
-    return list(data), None
+        return {}, f"--params {text!r} is not a JSON object"
+    return {k: ANY if v == "<any>" else v for k, v in data.items()}, None
 
 
-def _param_problems(keys, controllers: list[str], context: str) -> list[str]:
-    """Keys that are no parameter of `controllers`; a removed one passes where its last commit is named."""
+def _key_values(items, read=json.loads) -> tuple[dict, list[str]]:
+    """KEY=VALUE options read as the benchmark reads them (physics_speed: VALUE in JSON); a placeholder
+    VALUE is ANY."""
+    out, problems = {}, []
+    for item in items or []:
+        key, _, value = item.partition("=")
+        try:
+            out[key] = ANY if _is_placeholder(value) else read(value)
+        except ValueError:
+            out[key] = ANY
+            problems.append(f"{item!r}: the value is not JSON")
+    return out, problems
+
+
+def _param_problems(overrides: dict, controllers: list[str], context: str) -> list[str]:
+    """Keys that are no parameter of every one of `controllers`, and values their parameters refuse; a
+    removed key passes where the paragraph names its last commit."""
     problems, known = [], set(CONTROLLERS)
     for c in controllers:
         if c not in known and not _is_placeholder(c):
             problems.append(f"unknown controller {c!r}; known: {sorted(known)}")
     specs = [CONTROLLERS[c] for c in controllers if c in known]
-    allowed = set().union(*(_field_names(s.params_type) for s in specs))
+    allowed = set.intersection(*(_field_names(s.params_type) for s in specs)) if specs else set()
     removed = {k: commit for s in specs for k, commit in s.removed_params}
-    for key in keys:
+    for key in overrides:
         if key in allowed or _is_placeholder(key) or (key in removed and removed[key] in context):
             continue
         if key in removed:
@@ -375,13 +393,29 @@ def _param_problems(keys, controllers: list[str], context: str) -> list[str]:
                             "beside the command, or drop it")
         else:
             problems.append(f"{key!r} is not a parameter of {'/'.join(controllers)}")
+    given = {k: v for k, v in overrides.items() if k in allowed and v is not ANY}
+    for spec in specs:
+        try:
+            spec.make_params("paper-sim", given)
+        except InputError as exc:
+            problems.append(str(exc))
     return problems
 
 
-def _key_value_problems(items, allowed: set[str], what: str) -> list[str]:
-    keys = [item.partition("=")[0] for item in items or []]
-    return [f"{what} {k!r} is not a BulletSettings field" if what != "--params" else f"{k!r} is not a parameter "
-            f"of the law" for k in keys if k not in allowed and not _is_placeholder(k)]
+def _settings_problems(items, flag: str) -> list[str]:
+    """--set / --versus KEY=VALUE: KEY a BulletSettings field, VALUE one it takes."""
+    from swarm_bullet.validation import build
+    from swarm_bullet.worlds.bullet_engine import BulletSettings
+
+    options, problems = _key_values(items)
+    problems += [f"{flag} {k!r} is not a BulletSettings field" for k in options
+                 if k not in _bullet_settings() and not _is_placeholder(k)]
+    try:
+        build(BulletSettings, {k: v for k, v in options.items() if k in _bullet_settings() and v is not ANY},
+              src=flag, where="bullet.")
+    except InputError as exc:
+        problems.append(str(exc))
+    return problems
 
 
 def _listed(text: str | None) -> list[str]:
@@ -395,14 +429,16 @@ def _benchmark_values(name: str, ns: argparse.Namespace, context: str) -> list[s
     problems = []
     params = getattr(ns, "params", None)
     if isinstance(params, str):
-        keys, bad = _json_keys(params)
-        problems += [bad] if bad else []
-        problems += _param_problems(keys, controllers, context)
+        overrides, bad = _json_params(params)
+        problems += ([bad] if bad else []) + _param_problems(overrides, controllers, context)
     elif isinstance(params, list):                    # physics_speed: --params KEY=VALUE, the law's
-        problems += _param_problems([p.partition("=")[0] for p in params], law, context)
-    problems += _param_problems([p.partition("=")[0] for p in getattr(ns, "param", None) or []], law, context)
+        overrides, bad = _key_values(params)
+        problems += bad + _param_problems(overrides, law, context)
+    if getattr(ns, "param", None):                    # official_ral: --param NAME=VALUE, the law's
+        overrides, _ = _key_values(ns.param, benchmark(name).param_value)
+        problems += _param_problems(overrides, law, context)
     for flag in ("set", "versus"):
-        problems += _key_value_problems(getattr(ns, flag, None), _bullet_settings(), f"--{flag}")
+        problems += _settings_problems(getattr(ns, flag, None), f"--{flag}")
     problems += _name_problems(ns)
     module = benchmark(name)
     if name == "efficiency":
@@ -585,6 +621,8 @@ Its usage: `swarm-bullet shapes export SHAPE --n N [--spacing L] --out FILE [--s
 
 The same at commit 5b656a4: `--params '{"vacancy_poison": true}'`; `python benchmarks/fig5.py --seed 3`.
 `python benchmarks/fig5.py --shapes star,crossed_arrow --world kinematic,bulet`
+`python benchmarks/fig5.py --controllers meanshift,task-swap --params '{"hold_radius": 0.02}'`
+`--set contact_polling='"sometimes"' --set workers=K --set workers=two` and `--params '{"hold_radius": -1, "omega_2": X}'`
 """
     found = [(c.where, c.text, problems_of(c)) for c in doc_commands("doc.md", doc)]
 
@@ -603,4 +641,8 @@ The same at commit 5b656a4: `--params '{"vacancy_poison": true}'`; `python bench
     assert "unrecognized arguments: --seed 3" in of("doc.md:14", "python")  # --seeds' abbreviation: not its name
     assert of("doc.md:14", "--params") == ""            # the removed field, where the commit that has it is named
     assert of("doc.md:15", "python") == "--shapes: unknown shape 'crossed_arrow'; --world: unknown world 'bulet'"
-    assert len(found) == 11
+    assert of("doc.md:16", "python") == "'hold_radius' is not a parameter of meanshift/task-swap"  # every trial's
+    assert of("doc.md:17", "--set").startswith("'workers=two': the value is not JSON; --set: bullet.contact_polling "
+                                               "must be one of")             # a value it refuses; K: any
+    assert "params.hold_radius must be >= 0" in of("doc.md:17", "--params")
+    assert len(found) == 14
