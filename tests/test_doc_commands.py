@@ -52,14 +52,7 @@ DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 #: Stale commands of files other sessions edit today (README.md, docs/controller.md), exactly as
 #: extracted, each waiting for its fix there. This list must be empty: remove a line with its fix.
-KNOWN_STALE: set[str] = {
-    "swarm-bullet demo ral --robot path/to/turtlebot3_waffle_pi.urdf",                       # README.md: no --out
-    '--conditions "fault-free,comm range 1.5 m,all together,comm range 1.2 m" --params \'{"explore_unheard": 20}\'',
-    'python benchmarks/faults.py --no-demo --params \'{"vacancy_poison": true, "explore_memory": 20, '
-    '"escape_waits_closing": 20}\'',
-    '--conditions "fault-free,all with radio 1.2 m" --seeds 10 --no-demo --params \'{"unheard_sources": true, ...}\'',
-    "python benchmarks/step_speed.py --n 200,350,1000 --baseline",                            # no DIR
-}
+KNOWN_STALE: set[str] = set()
 
 FENCE = re.compile(r"^```(\w*)\n(.*?)^```[^\n]*$", re.S | re.M)
 SHELL_FENCES = {"", "sh", "bash", "shell", "console"}
