@@ -50,8 +50,8 @@ ROOT = Path(__file__).resolve().parents[1]
 BENCHMARKS = ROOT / "benchmarks"
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
-#: Stale commands of files other sessions edit today (README.md, docs/controller.md), exactly as
-#: extracted, each waiting for its fix there. This list must be empty: remove a line with its fix.
+#: Stale commands, exactly as extracted, each waiting for its fix in the docs (a listed command is an
+#: expected failure until it is fixed). This list must be empty: remove a line with its fix.
 KNOWN_STALE: set[str] = set()
 
 FENCE = re.compile(r"^```(\w*)\n(.*?)^```[^\n]*$", re.S | re.M)
