@@ -27,13 +27,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from swarm_bullet.scenario import load_scenario
+from swarm_bullet.errors import InputError
+from swarm_bullet.scenario import controller_params, load_scenario
 
 
-def _trial(job):
+def _scenario(job):
+    """The scenario of one trial: fig5_dna.toml with the job's world, controller, shape, n, seed, start,
+    timeout and law parameters."""
     world, controller, shape, n, seed, variant, start, timeout, extra = job
-    from swarm_bullet.runner import run_scenario
-
     sc = load_scenario("fig5_dna.toml", seed=seed)
     sc = replace(sc, world=world, controller=controller)
     stage = replace(sc.stages[0], shape=shape, timeout=timeout)
@@ -41,8 +42,14 @@ def _trial(job):
     if variant:
         params["variant"] = variant
     params.update(extra)
-    sc = replace(sc, n=n, stages=(stage,), start=start, params=params, record_every=1e9, name=f"{shape}-{n}")
-    summary, _ = run_scenario(sc, progress=False)
+    return replace(sc, n=n, stages=(stage,), start=start, params=params, record_every=1e9, name=f"{shape}-{n}")
+
+
+def _trial(job):
+    world, controller, shape, n, seed = job[:5]
+    from swarm_bullet.runner import run_scenario
+
+    summary, _ = run_scenario(_scenario(job), progress=False)
     st = summary["stages"][0]
     return {"world": world, "controller": controller, "contacts": st["robot_contacts"],
             "shape": shape, "n": n, "seed": seed, "converged": st["converged"], "m2": st["convergence_time_s"],
@@ -177,8 +184,20 @@ def plot(results: list[dict], args: argparse.Namespace, worlds: list, controller
 
 
 def main(argv=None) -> int:
-    args = parse_args(argv)
-    extra = json.loads(args.params)
+    try:
+        return run(parse_args(argv))
+    except InputError as e:                    # bad --params (JSON, keys, values): one line, no output
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        extra = json.loads(args.params)
+    except json.JSONDecodeError as e:
+        raise InputError(f"--params must be a JSON object, got {args.params!r} ({e})") from None
+    if not isinstance(extra, dict):
+        raise InputError(f"--params must be a JSON object, got {args.params!r}")
     shapes = args.shapes.split(",")
     ns = [int(x) for x in args.n.split(",")]
     worlds = args.world.split(",")
@@ -189,6 +208,8 @@ def main(argv=None) -> int:
             for s in shapes for n in ns for seed in seeds]
     # and seed by seed, so that a run cut short still covers every cell
     jobs.sort(key=lambda j: (j[0] != "bullet", j[4], -j[3]))
+    for w, c in {(j[0], j[1]): None for j in jobs}:   # every trial's parameters checked before any runs
+        controller_params(_scenario(next(j for j in jobs if j[:2] == (w, c))))
     results, wall = run_trials(jobs, args.workers, args.trial_lines)
     cells = summarise(results, worlds, controllers, shapes, ns)
     if len(worlds) == 2:

@@ -29,3 +29,21 @@ def test_benchmark_quick_mode_prints_a_json_line(script, monkeypatch, capsys, tm
     assert lines, f"{script} --quick printed nothing"
     record = json.loads(lines[-1])
     assert isinstance(record, dict) and record, f"{script}: the last line is not a JSON object"
+
+
+@pytest.mark.parametrize("params, says", [
+    ('{"explore_memory": 20}', "was an experimental prototype, removed"),
+    ('{"rho_00": 0.5}', "did you mean 'rho_0'"),
+    ('{"rho_0": "x"}', "params.rho_0 must be a number"),
+    ("[1]", "--params must be a JSON object"),
+])
+def test_fig5_refuses_bad_params_before_any_trial(params, says, monkeypatch, capsys, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", [str(BENCHMARKS / "fig5.py"), "--quick", "--params", params])
+    monkeypatch.syspath_prepend(str(BENCHMARKS))
+    with pytest.raises(SystemExit) as exc:
+        runpy.run_path(str(BENCHMARKS / "fig5.py"), run_name="__main__")
+    out = capsys.readouterr()
+    assert exc.value.code == 2
+    assert out.out == "" and out.err.count("\n") == 1 and out.err.startswith("error: ") and says in out.err
+    assert list(tmp_path.iterdir()) == []             # no box plot, nothing half-written
