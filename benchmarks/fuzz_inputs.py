@@ -21,7 +21,6 @@ import io
 import json
 import math
 import os
-import sys
 import tempfile
 import time
 import tracemalloc
@@ -359,4 +358,5 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from pool import run_main
+    run_main(main)

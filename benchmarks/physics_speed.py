@@ -723,4 +723,5 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from pool import run_main
+    run_main(main)

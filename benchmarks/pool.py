@@ -1,11 +1,14 @@
-"""What several benchmarks share: run trials in a local process pool, or in this process.
+"""What several benchmarks share: run trials in a local process pool, or in this process, and end
+on bad input as the CLI does.
 
     from pool import map_jobs          # benchmarks/pool.py (the scripts run with benchmarks/ on sys.path)
     rows = map_jobs(run_trial, jobs, workers)
+    run_main(main)                     # a script's entry point
 """
 
 from __future__ import annotations
 
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Callable, Iterable
 
@@ -16,3 +19,16 @@ def map_jobs(fn: Callable[[Any], Any], jobs: Iterable[Any], workers: int) -> lis
         with ProcessPoolExecutor(max_workers=workers) as pool:
             return list(pool.map(fn, jobs))
     return [fn(j) for j in jobs]
+
+
+def run_main(main: Callable[[], Any]) -> None:
+    """Exit with a benchmark's ``main()`` (its int, else 0); bad input (an `InputError`: a key, a value, a file, also from a
+    worker process) ends as one ``error:`` line on stderr and exit 2 instead of a traceback."""
+    from swarm_bullet.errors import InputError
+
+    try:
+        code = main()
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 2
+    sys.exit(code if isinstance(code, int) else 0)

@@ -151,4 +151,5 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    from pool import run_main
+    run_main(main)

@@ -134,4 +134,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from pool import run_main
+    run_main(main)

@@ -163,4 +163,5 @@ def run(args, settings: list[str], ns: list[int], path: Path) -> int:
 
 if __name__ == "__main__":
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    sys.exit(main())
+    from pool import run_main
+    run_main(main)

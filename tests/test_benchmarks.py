@@ -47,3 +47,19 @@ def test_fig5_refuses_bad_params_before_any_trial(params, says, monkeypatch, cap
     assert exc.value.code == 2
     assert out.out == "" and out.err.count("\n") == 1 and out.err.startswith("error: ") and says in out.err
     assert list(tmp_path.iterdir()) == []             # no box plot, nothing half-written
+
+
+@pytest.mark.parametrize("script, args", [
+    ("efficiency.py", ["--quick", "--params", '{"explore_memory": 20}']),
+    ("faults.py", ["--quick", "--no-demo", "--params", '{"rho_0": -1}']),
+    ("physics_speed.py", ["--formation", "--quick", "--set", "bogus=1"]),
+])
+def test_a_benchmark_given_bad_input_ends_with_one_error_line(script, args, monkeypatch, capsys, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", [str(BENCHMARKS / script), *args])
+    monkeypatch.syspath_prepend(str(BENCHMARKS))
+    with pytest.raises(SystemExit) as exc:
+        runpy.run_path(str(BENCHMARKS / script), run_name="__main__")
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert err.count("\n") == 1 and err.startswith("error: ") and "Traceback" not in err
