@@ -58,7 +58,15 @@ from .meanshift_failures import drop_covered_targets
 from .meanshift_radio import approach_unheard
 from .meanshift_sequence import sequence_init, sequence_update, with_given_up
 from .meanshift_spares import law_targets
-from .meanshift_capture import capture_and_shift, capture_gains, follow_shifts, hold_on_target, nearest_holder
+from .meanshift_capture import (
+    capture_and_shift,
+    capture_gains,
+    follow_shifts,
+    hold_on_target,
+    hold_target_range,
+    nearest_holder,
+    targets_past_holds,
+)
 from .meanshift_tables import Moves, NeighbourPairs, SensedTargets
 from .meanshift_vacancy import (
     VacancyReports,
@@ -511,11 +519,15 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     failed = p.capture_past_failed and active is not None and np.count_nonzero(active) < n   # a neighbour may be dead
 
     nb, ri, tk, td, _ = sense(P, state.target_tree, p)                        # N_i and Q_i
+    p_targets = p                                                           # r_s: the range targets are seen in
+    if p.hold_radius > 0:                                                   # Q_i within r_s - hold_radius
+        ri, tk, td = targets_past_holds(ri, tk, td, p.r_s, p.hold_radius)
+        p_targets = hold_target_range(p)
     heard = heard_pairs(nb, sensed.comm_range)
     density, occupied, *holder = local_density(P, ri, tk, td, n, p, with_occupancy=p.blocked_rule == "occupied",
                                                saturate=True, with_holder=p.capture_unique)   # (4)-(6)
     holder = holder[0] if holder else None                                  # is i the nearest robot to q_k?
-    sensed_targets = SensedTargets(ri, tk, td, p.r_s, state.target_tree, holder)
+    sensed_targets = SensedTargets(ri, tk, td, p_targets.r_s, state.target_tree, holder)
     has_targets, blocked = targets_in_q(ri, occupied, n, p)
     h_prev, (h_own, own_report) = state.hop_count, own_reads(state, p)    # the neighbours' h_j; i's own h_i
     h_prev_j, h_min, h_common = hop_inputs(heard, state, sensed, n, p)   # (7)
@@ -548,7 +560,7 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
     outside = ~has_targets                                                  # (12)-(13); None: v^a = 0 for all
     guidance = guidance_velocity(P, Q, outside, state.target_tree, p) if np.count_nonzero(outside) else None
     reports, escape = relay_and_escape(P, Q, live, w, free, state, heard, nb, sensed, has_targets, positive,
-                                       own_report, n, p)
+                                       own_report, n, p_targets)
     escaping = as_complex(escape) != 0                                      # either component != 0
     if np.count_nonzero(escaping):
         if p.escape_yields:

@@ -10,6 +10,7 @@ no nearer neighbour holds straight onto it, and let a settled robot step deeper 
 from __future__ import annotations
 
 import functools
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -187,8 +188,32 @@ def hold_on_target(moves: Moves, capturing: np.ndarray, shifting: np.ndarray, ra
     `radius` of it gets the offset 0, so its capture move (and, with no neighbour within r_avoid and no
     escape, its whole command (11)) is 0. A goal tolerance, as a real robot's navigation stack has: a
     wheeled robot otherwise turns a sideways error of a centimetre into a spin in place round its target
-    (diff_drive.unicycle_commands, the spiral), for as long as the formation stands."""
+    (diff_drive.unicycle_commands, the spiral), for as long as the formation stands. A held robot stands
+    up to `radius` off its target, so with the hold every robot counts targets only within r_s - radius
+    (`targets_past_holds`, `hold_target_range`)."""
     settled = np.flatnonzero(capturing & ~shifting & moves.moved)
     if len(settled):
         near = np.abs(moves.offset[settled]) <= radius
         moves.offset[settled[near]] = 0.0
+
+
+def targets_past_holds(ri: np.ndarray, tk: np.ndarray, td: np.ndarray, r_s: float, radius: float
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`hold_radius`: the (robot, target, distance) entries of Q_i (3) kept within r_s - `radius` of the robot.
+    A robot held up to `radius` off its target is then within r_s of every robot that counts that target,
+    so none of them sees the target without the robot on it. Over the full r_s, a robot that sees a target
+    in the last `radius` of its range may not sense the robot held on it: it takes the target for free
+    (weight > 0 in (15): not blocked), heads for it and reports it as a vacancy, fresh every cycle, for as
+    long as both stand still; the robots beyond r_s of that target follow the report, those within r_s
+    see it taken and follow another one, and a group of blocked robots escaping both ways stops at the
+    pairwise bound (17)-(18) for good (docs/controller.md, "A goal tolerance on the target")."""
+    keep = (td <= r_s - radius).nonzero()[0]
+    return ri[keep], tk[keep], td[keep]
+
+
+@functools.lru_cache(maxsize=8)
+def hold_target_range(p: MeanShiftParams) -> MeanShiftParams:
+    """`p` with r_s = r_s - hold_radius, for the stages that read r_s as the range over which a robot sees
+    targets (the vacancy relay's "a vacancy inside i's own range", `vacancy_skip_seen`): with the hold, the
+    range of `targets_past_holds`."""
+    return replace(p, r_s=p.r_s - p.hold_radius)
