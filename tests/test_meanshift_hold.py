@@ -59,3 +59,18 @@ def test_held_robots_at_the_edge_of_a_blocked_robots_range_do_not_stall_a_strand
         v, state = ms.step(Sensed(world.positions, Q, 0.1, world.time), state, p, rng)
         world.step(v)
     assert all_on_targets(world.positions, Q, 0.05), f"not converged in {world.time:.1f} s"
+
+
+def test_the_literal_reading_ignores_the_hold():
+    """"literal" has no capture, so no robot is held and Q_i keeps the full r_s: the printed equations."""
+    P = [[0.015, 0.0], [-1.69, 0.0]]
+    Q = [[0.0, 0.0], [-1.69, 0.0]]
+    out = []
+    for hold in (0.0, HOLD):
+        params = ms.MeanShiftParams(variant="literal", hold_radius=hold)
+        rng = np.random.default_rng(0)
+        v, state = ms.step(Sensed(np.asarray(P), np.asarray(Q), 0.1), ms.init(2, np.asarray(Q), params, rng),
+                           params, rng)
+        out.append((v, state.hop_count))
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    np.testing.assert_array_equal(out[0][1], out[1][1])

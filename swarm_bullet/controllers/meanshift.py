@@ -520,8 +520,8 @@ def step(sensed: Sensed, state: MeanShiftState, params: MeanShiftParams,
 
     nb, ri, tk, td, _ = sense(P, state.target_tree, p)                        # N_i and Q_i
     p_targets = p                                                           # r_s: the range targets are seen in
-    if p.hold_radius > 0:                                                   # Q_i within r_s - hold_radius
-        ri, tk, td = targets_past_holds(ri, tk, td, p.r_s, p.hold_radius)
+    if p.hold_radius > 0 and p.capture:                                     # Q_i within r_s - hold_radius (a hold
+        ri, tk, td = targets_past_holds(ri, tk, td, p.r_s, p.hold_radius)   # needs capture: not "literal")
         p_targets = hold_target_range(p)
     heard = heard_pairs(nb, sensed.comm_range)
     density, occupied, *holder = local_density(P, ri, tk, td, n, p, with_occupancy=p.blocked_rule == "occupied",
