@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
-HELPERS = {"checkout.py", "pool.py", "ros_package.py"}   # imported by the scripts, not benchmarks
+HELPERS = {"bullet_costs.py", "checkout.py", "pool.py", "ros_package.py"}   # imported by the scripts, not benchmarks
 SCRIPTS = sorted(p.name for p in BENCHMARKS.glob("*.py") if p.name not in HELPERS)
 
 
