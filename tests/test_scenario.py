@@ -109,3 +109,22 @@ def test_params_take_their_types_from_the_controller_dataclass():
         parse_scenario(_with(params={"capture": "no"}), "x.toml")
     with pytest.raises(InputError, match="preset must be one of 'paper-sim', 'paper-experiment', got 'fast'"):
         parse_scenario(_with(controller="hungarian", preset="fast"), "x.toml")
+
+
+def test_a_replaced_bullet_table_reaches_the_world():
+    """dataclasses.replace(scenario, bullet={...}) on a scenario whose world is bullet sets the world's options
+    (they are parsed from the table the scenario carries, not only when the file was loaded)."""
+    from dataclasses import replace
+
+    from swarm_bullet.worlds import world_options
+
+    sc = load_scenario("ral.toml")
+    assert sc.world == "bullet" and world_options(sc) == sc.world_options
+    changed = replace(sc, bullet={**sc.bullet, "physics_hz": 50, "solver_iterations": 20})
+    opts = world_options(changed)
+    assert (opts.physics_hz, opts.solver_iterations) == (50, 20)
+    with pytest.raises(InputError, match="bullet.physics_hzz"):
+        world_options(replace(sc, bullet={"physics_hzz": 50}))
+    unicycle = parse_scenario({**tomllib.loads((data_dir("scenarios") / "small_star.toml").read_text()),
+                               "world": "unicycle", "unicycle": {"k_omega": 3.0}}, "u.toml")
+    assert world_options(unicycle).k_omega == 3.0          # a [unicycle] table, parsed at load, is kept

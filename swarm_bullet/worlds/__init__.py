@@ -96,12 +96,17 @@ def parse_world_options(world: str, table: Any, src: str) -> Any:
 
 
 def world_options(scenario: Any) -> Any:
-    """The scenario's options for its world: `scenario.world_options` if set, else its [world] table."""
+    """The scenario's options for its world: from the [world] table the scenario carries (`Scenario.bullet`),
+    so that ``dataclasses.replace(scenario, bullet={...})`` takes effect; else `scenario.world_options`,
+    the table parsed when the scenario was loaded (a [unicycle] table); else the world's defaults."""
     entry = WORLDS[scenario.world]
+    table = getattr(scenario, scenario.world, None)
+    if table is not None:
+        return parse_world_options(scenario.world, table, scenario.source)
     given = getattr(scenario, "world_options", None)
     if isinstance(given, entry.options):
         return given
-    return parse_world_options(scenario.world, getattr(scenario, scenario.world, None), scenario.source)
+    return parse_world_options(scenario.world, None, scenario.source)
 
 
 def make_world(scenario: Any, *, dt: float | None = None, gui: bool = False) -> World:
