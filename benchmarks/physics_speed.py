@@ -81,6 +81,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bullet_costs import grid, loading, step_order
 from checkout import load_checkout
+from pool import key_values
 
 from swarm_bullet.robots import robot_profile
 from swarm_bullet.worlds.bullet import BulletSettings, BulletWorld
@@ -469,15 +470,6 @@ def tracking_errors(profile: str, physics_hz: float, settings: BulletSettings) -
 
 def r_body(prof) -> float:
     return prof.r_body
-
-
-def key_values(items: list[str]) -> dict:
-    """KEY=VALUE strings (VALUE in JSON) as a dict."""
-    out = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        out[key] = json.loads(value)
-    return out
 
 
 def other_mode(args, options: dict, versus: dict) -> int:

@@ -8,6 +8,7 @@ on bad input as the CLI does.
 
 from __future__ import annotations
 
+import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Callable, Iterable
@@ -32,3 +33,19 @@ def run_main(main: Callable[[], Any]) -> None:
         print(f"error: {exc}", file=sys.stderr)
         code = 2
     sys.exit(code if isinstance(code, int) else 0)
+
+
+def key_values(items: list[str], option: str = "--set") -> dict:
+    """KEY=VALUE strings (VALUE in JSON, or a bare string) as a dict; InputError on an item without KEY=."""
+    from swarm_bullet.errors import InputError
+
+    out = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            raise InputError(f"{option} takes KEY=VALUE, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out

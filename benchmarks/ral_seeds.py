@@ -3,6 +3,7 @@
     python benchmarks/ral_seeds.py              # seeds 0..9
     python benchmarks/ral_seeds.py --seeds 3
     python benchmarks/ral_seeds.py --quick      # one seed, the first stage cut to 5 s (a smoke run)
+    python benchmarks/ral_seeds.py --set physics_hz=50 --set solver_iterations=20 --params hold_radius=0.02
 
 Prints per seed the M2 of each stage and the robot-robot contacts, then totals and a JSON line.
 Goal (the paper's experiment): every stage converges, M2 per stage under 40 s, zero contacts.
@@ -14,6 +15,8 @@ import argparse
 import json
 from dataclasses import replace
 
+from pool import key_values
+
 from swarm_bullet.runner import run_scenario
 from swarm_bullet.scenario import load_scenario
 
@@ -24,6 +27,10 @@ def make_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--world", default=None, help="override the world (kinematic for a quick comparison)")
     ap.add_argument("--quick", action="store_true", help="one seed, one stage of 5 s")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a [bullet] key of every run (repeatable), e.g. accel_limit=4.9")
+    ap.add_argument("--params", action="append", default=[], metavar="KEY=VALUE",
+                    help="a [params] key of every run (repeatable), e.g. hold_radius=0.02")
     return ap
 
 
@@ -32,11 +39,13 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.quick:
         args.seeds = 1
+    bullet, params = key_values(args.set, "--set"), key_values(args.params, "--params")
     rows = []
     for seed in range(args.seeds):
         sc = load_scenario("ral", seed=seed)
         if args.world:
             sc = replace(sc, world=args.world)
+        sc = replace(sc, bullet={**sc.bullet, **bullet}, params={**sc.params, **params})
         if args.quick:
             sc = replace(sc, stages=(replace(sc.stages[0], timeout=5.0),))
         summary, _ = run_scenario(sc, progress=False)
@@ -55,7 +64,7 @@ def main(argv=None) -> int:
     contacts = sum(c or 0 for r in rows for c in r["contacts"])
     print(f"stages converged {len(all_m2)}/{n_stages}; max M2 {max(all_m2):.1f} s; "
           f"under 40 s: {sum(t < 40 for t in all_m2)}/{n_stages}; robot-robot contacts {contacts}")
-    print(json.dumps({"benchmark": "ral_seeds", "rows": rows, "max_m2_s": max(all_m2), "contacts": contacts}))
+    print(json.dumps({"benchmark": "ral_seeds", "bullet": bullet, "params": params, "rows": rows, "max_m2_s": max(all_m2), "contacts": contacts}))
     return 0
 
 
