@@ -184,14 +184,8 @@ def plot(results: list[dict], args: argparse.Namespace, worlds: list, controller
 
 
 def main(argv=None) -> int:
-    try:
-        return run(parse_args(argv))
-    except InputError as e:                    # bad --params (JSON, keys, values): one line, no output
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-
-
-def run(args: argparse.Namespace) -> int:
+    """Bad --params (JSON, keys, values) raise InputError before any trial runs (pool.run_main: one line)."""
+    args = parse_args(argv)
     try:
         extra = json.loads(args.params)
     except json.JSONDecodeError as e:
@@ -208,8 +202,11 @@ def run(args: argparse.Namespace) -> int:
             for s in shapes for n in ns for seed in seeds]
     # and seed by seed, so that a run cut short still covers every cell
     jobs.sort(key=lambda j: (j[0] != "bullet", j[4], -j[3]))
-    for w, c in {(j[0], j[1]): None for j in jobs}:   # every trial's parameters checked before any runs
-        controller_params(_scenario(next(j for j in jobs if j[:2] == (w, c))))
+    first = {}                                       # one trial per (world, controller): its parameters
+    for job in jobs:                                 # checked before any trial runs
+        first.setdefault(job[:2], job)
+    for job in first.values():
+        controller_params(_scenario(job))
     results, wall = run_trials(jobs, args.workers, args.trial_lines)
     cells = summarise(results, worlds, controllers, shapes, ns)
     if len(worlds) == 2:

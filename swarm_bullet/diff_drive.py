@@ -329,16 +329,15 @@ def drive_commands(
     v, omega, w_left, w_right = transform(velocities, headings, params)
     if not safety_limit:
         return v, omega, w_left, w_right
+    planar = None if planar_velocity is None else np.asarray(planar_velocity, dtype=float)
     braking = None
-    if planar_velocity is not None and deceleration is not None:
-        planar = np.asarray(planar_velocity, dtype=float)
+    if planar is not None and deceleration is not None:
         speed = np.linalg.norm(planar, axis=1)
         braking = planar * (speed / (2.0 * deceleration))[:, None]
     v, omega = limit_closing(v, omega, positions, headings, r_body=r_body, v_max=params.v_max, dt=dt,
                              braking=braking, deceleration=deceleration, yaw_rate=yaw_rate, tree=tree,
                              wobble=wobble)
-    if acceleration > 0 and planar_velocity is not None and yaw_rate is not None:
-        planar = np.asarray(planar_velocity, dtype=float)
+    if acceleration > 0 and planar is not None and yaw_rate is not None:
         theta = np.asarray(headings, dtype=float)
         forward = planar[:, 0] * np.cos(theta) + planar[:, 1] * np.sin(theta)
         v, omega = limit_acceleration(v, omega, forward, np.asarray(yaw_rate, dtype=float), acceleration,

@@ -16,15 +16,23 @@ HELPERS = {"bullet_costs.py", "checkout.py", "pool.py", "ros_package.py"}   # im
 SCRIPTS = sorted(p.name for p in BENCHMARKS.glob("*.py") if p.name not in HELPERS)
 
 
-@pytest.mark.parametrize("script", SCRIPTS)
-def test_benchmark_quick_mode_prints_a_json_line(script, monkeypatch, capsys, tmp_path):
-    monkeypatch.chdir(tmp_path)                       # any files a script writes land here
-    monkeypatch.setattr(sys, "argv", [str(BENCHMARKS / script), "--quick"])
+def run_script(script, args, monkeypatch, tmp_path):
+    """Run benchmarks/`script` with `args` as its command line, in this process and in `tmp_path` (any
+    files it writes land there); returns its exit code (None when it returned without sys.exit)."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", [str(BENCHMARKS / script), *args])
     monkeypatch.syspath_prepend(str(BENCHMARKS))
     try:
         runpy.run_path(str(BENCHMARKS / script), run_name="__main__")
     except SystemExit as exc:
-        assert exc.code in (None, 0), f"{script} --quick exited with {exc.code}"
+        return exc.code
+    return None
+
+
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_benchmark_quick_mode_prints_a_json_line(script, monkeypatch, capsys, tmp_path):
+    code = run_script(script, ["--quick"], monkeypatch, tmp_path)
+    assert code in (None, 0), f"{script} --quick exited with {code}"
     lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.strip()]
     assert lines, f"{script} --quick printed nothing"
     record = json.loads(lines[-1])
@@ -38,13 +46,9 @@ def test_benchmark_quick_mode_prints_a_json_line(script, monkeypatch, capsys, tm
     ("[1]", "--params must be a JSON object"),
 ])
 def test_fig5_refuses_bad_params_before_any_trial(params, says, monkeypatch, capsys, tmp_path):
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(sys, "argv", [str(BENCHMARKS / "fig5.py"), "--quick", "--params", params])
-    monkeypatch.syspath_prepend(str(BENCHMARKS))
-    with pytest.raises(SystemExit) as exc:
-        runpy.run_path(str(BENCHMARKS / "fig5.py"), run_name="__main__")
+    code = run_script("fig5.py", ["--quick", "--params", params], monkeypatch, tmp_path)
     out = capsys.readouterr()
-    assert exc.value.code == 2
+    assert code == 2
     assert out.out == "" and out.err.count("\n") == 1 and out.err.startswith("error: ") and says in out.err
     assert list(tmp_path.iterdir()) == []             # no box plot, nothing half-written
 
@@ -55,11 +59,7 @@ def test_fig5_refuses_bad_params_before_any_trial(params, says, monkeypatch, cap
     ("physics_speed.py", ["--formation", "--quick", "--set", "bogus=1"]),
 ])
 def test_a_benchmark_given_bad_input_ends_with_one_error_line(script, args, monkeypatch, capsys, tmp_path):
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(sys, "argv", [str(BENCHMARKS / script), *args])
-    monkeypatch.syspath_prepend(str(BENCHMARKS))
-    with pytest.raises(SystemExit) as exc:
-        runpy.run_path(str(BENCHMARKS / script), run_name="__main__")
+    code = run_script(script, args, monkeypatch, tmp_path)
     err = capsys.readouterr().err
-    assert exc.value.code == 2
+    assert code == 2
     assert err.count("\n") == 1 and err.startswith("error: ") and "Traceback" not in err
